@@ -1,0 +1,1 @@
+"""The twomass CLI, the offline simulator, the launcher and the bag tools."""

@@ -1,0 +1,60 @@
+"""``twomass``: the one front door. Each subcommand lives in its own ``cmd_*`` module."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+from twomass_common.errors import TwomassError
+
+__all__ = ["main"]
+
+# Modules that each add one subcommand (or a group) with ``register(subparsers)``.
+COMMANDS = (
+    "twomass_bringup.cmd_simulate",
+    "twomass_bringup.cmd_bag",
+    "twomass_bringup.cmd_launch",
+    "twomass_bringup.cmd_topics",
+    "twomass_bringup.cmd_demo",
+    "twomass_estimators.cmd_train",
+    "twomass_estimators.cmd_evaluate",
+    "twomass_estimators.cmd_bench",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every available subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="twomass", description="Digital twin of a two-mass drive with neural "
+        "estimators of the load speed and the shaft torque.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:
+                continue  # a subcommand not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one subcommand; bad input is one line on stderr and exit code 2."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except TwomassError as exc:
+        print(f"twomass: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

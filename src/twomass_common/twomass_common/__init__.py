@@ -1,0 +1,1 @@
+"""Shared contract of the twomass rig: errors, typed configs, scenarios, topics and bags."""

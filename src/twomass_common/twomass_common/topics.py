@@ -1,0 +1,51 @@
+"""The topic contract shared by the ROS graph and the offline simulator (docs/topics.md).
+
+Every sample-synchronous topic is a ``sensor_msgs/msg/JointState`` whose
+``header.stamp`` is the sample time t_k = k Ts, whose ``name`` lists the signals in a
+fixed order and whose ``position`` carries their values in per unit; ``velocity`` and
+``effort`` stay empty. One fixed layout per topic lets the simulator serialise a whole
+run at once and lets readers decode it at once.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+__all__ = [
+    "CLOCK", "COMMAND", "COMMAND_NAMES", "ESTIMATE_NAMES", "ESTIMATE_PREFIX", "JOINT_STATE",
+    "MEASUREMENT", "MEASUREMENT_NAMES", "REFERENCE", "REFERENCE_NAMES", "RUN_INFO", "STATE",
+    "STATE_NAMES", "STRING", "estimate_topic", "estimator_of",
+]
+
+JOINT_STATE: Final = "sensor_msgs/msg/JointState"
+STRING: Final = "std_msgs/msg/String"
+CLOCK_TYPE: Final = "rosgraph_msgs/msg/Clock"
+
+CLOCK: Final = "/clock"
+# Published by the speed reference node.
+REFERENCE: Final = "/twomass/reference"
+REFERENCE_NAMES: Final = ("w_ref",)
+# Published by the plant: what the sensors report (quantised speeds, noisy torque).
+MEASUREMENT: Final = "/twomass/measurement"
+MEASUREMENT_NAMES: Final = ("w1", "w2", "me")
+# Published by the plant: the true state, which no estimator may subscribe to.
+STATE: Final = "/twomass/state"
+STATE_NAMES: Final = ("w1", "w2", "ms", "mSD", "me", "mL")
+# Published by the controller; header.frame_id names the feedback source used.
+COMMAND: Final = "/twomass/command"
+COMMAND_NAMES: Final = ("me_ref", "w2_fb", "ms_fb")
+# Published by each estimator on its own topic.
+ESTIMATE_PREFIX: Final = "/twomass/estimate/"
+ESTIMATE_NAMES: Final = ("w2", "ms")
+# One std_msgs/String with the JSON record of what made the run.
+RUN_INFO: Final = "/twomass/run_info"
+
+
+def estimate_topic(name: str) -> str:
+    """Topic of the estimator called ``name``."""
+    return ESTIMATE_PREFIX + name
+
+
+def estimator_of(topic: str) -> str | None:
+    """Name of the estimator publishing on ``topic``, or None for other topics."""
+    return topic[len(ESTIMATE_PREFIX):] if topic.startswith(ESTIMATE_PREFIX) else None
