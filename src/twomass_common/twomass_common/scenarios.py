@@ -156,8 +156,11 @@ BUILTIN: dict[str, Callable[[], Scenario]] = {
                              _steps((0.0, 0.0))),
     "training": _training,
     "testing": _testing,
+    # Fig. 8: ramped reversal (a drive's ramp generator keeps me_ref off its limit, where
+    # no feedback could act) and load torque steps.
     "closed_loop": lambda: Scenario(
-        "closed_loop", 4.0, _steps((0.0, 0.0), (0.1, 0.5), (2.0, -0.5)),
+        "closed_loop", 4.0,
+        Signal(((0.0, 0.0), (0.1, 0.0), (0.4, 0.5), (2.0, 0.5), (2.5, -0.5)), "linear"),
         _steps((0.0, 0.0), (1.0, 0.5), (3.0, 0.0)), "active", 0, {"w0": 40.0, "xi": 0.7}),
     "rig_02": _rig(0.2),
     "rig_04": _rig(0.4),
