@@ -174,8 +174,7 @@ class Player:
 
     def _messages(self) -> Iterator[tuple[Connection, int, bytes]]:
         start = self.reader.start_time + int(self.opts.start_offset * 1e9)
-        for conn, t_ns, raw in self.reader.messages(connections=self.conns, start=start):
-            yield conn, t_ns, raw
+        yield from self.reader.messages(connections=self.conns, start=start)
 
     def _play_once(self) -> None:
         rate = self.opts.rate
