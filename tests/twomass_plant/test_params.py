@@ -23,7 +23,7 @@ def test_presets() -> None:
 
 def test_unknown_preset() -> None:
     """An unknown preset names itself and the choices."""
-    with pytest.raises(ConfigError, match="unknown plant preset 'lab'.*rig, clean, ideal"):
+    with pytest.raises(ConfigError, match=r"unknown plant preset 'lab'.*rig, clean, ideal"):
         preset("lab")
 
 

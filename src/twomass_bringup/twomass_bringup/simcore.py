@@ -1,6 +1,6 @@
 """The closed loop without ROS: plant, estimators and controller, sample by sample.
 
-Two paths give the same numbers: a fused JIT loop when only the plant's true state or
+Two paths give the same numbers: a fused C loop when only the plant's true state or
 no state is fed back, and a Python loop that also steps estimators. Both call the same
 kernels as the plant and controller nodes do.
 """
@@ -11,11 +11,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from twomass_control.controller import SpeedController, control_step
+from twomass_control.controller import SpeedController
 from twomass_estimators.base import Estimator
-from twomass_plant import dynamics
+from twomass_plant.kernels import LIB, ptr
 from twomass_plant.plant import Plant, noise_sequence
 
 __all__ = ["LoopResult", "run_loop"]
@@ -34,25 +33,6 @@ class LoopResult:
     error: str = ""
 
 
-@njit(cache=True)
-def _fused(x: np.ndarray, counts: np.ndarray, p: np.ndarray, noise: np.ndarray,
-           g: np.ndarray, integ: np.ndarray, w_ref: np.ndarray, mLa: np.ndarray,
-           mLp: np.ndarray, true_fb: bool, meas: np.ndarray, state: np.ndarray,
-           cmd: np.ndarray) -> int:
-    for k in range(w_ref.size):
-        dynamics.outputs(x, counts, mLa[k], mLp[k], noise[k], p, meas[k], state[k])
-        w2 = state[k, 1] if true_fb else 0.0
-        ms = state[k, 2] if true_fb else 0.0
-        me_ref = control_step(g, integ, w_ref[k], meas[k, 0], w2, ms)
-        cmd[k, 0] = me_ref
-        cmd[k, 1] = w2
-        cmd[k, 2] = ms
-        if not math.isfinite(me_ref):
-            return k
-        dynamics.advance(x, me_ref, mLa[k], mLp[k], p)
-    return w_ref.size
-
-
 def run_loop(plant: Plant, ctrl: SpeedController, w_ref: np.ndarray, mLa: np.ndarray,
              mLp: np.ndarray, *, feedback: str, estimators: list[Estimator]) -> LoopResult:
     """Run the closed loop over the given per-sample reference and load torques."""
@@ -63,10 +43,14 @@ def run_loop(plant: Plant, ctrl: SpeedController, w_ref: np.ndarray, mLa: np.nda
     est = {e.name: np.zeros((n, 2)) for e in estimators}
     if not estimators and feedback in ("true", "none"):
         noise = noise_sequence(plant.params, n)
-        done = _fused(plant.x, plant._counts, plant._p, noise, ctrl.packed, ctrl.integ,
-                      w_ref, mLa, mLp, feedback == "true", meas, state, cmd)
+        arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (w_ref, mLa, mLp)]
+        done = int(LIB.tm_closed_loop(
+            ptr(plant.x), ptr(plant._counts), ptr(plant._p), ptr(noise), ptr(ctrl.packed),
+            ptr(ctrl.integ), *(ptr(a) for a in arrays), n, int(feedback == "true"),
+            ptr(meas), ptr(state), ptr(cmd)))
         plant.k += done
-        err = "" if done == n else f"controller output is not finite at t = {done * plant.params.Ts:.4f} s"
+        err = ("" if done == n else
+               f"controller output is not finite at t = {done * plant.params.Ts:.4f} s")
         return LoopResult(w_ref, meas, state, cmd, est, done, err)
     for e in estimators:
         e.reset()

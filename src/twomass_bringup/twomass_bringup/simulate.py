@@ -9,16 +9,16 @@ from pathlib import Path
 
 import numpy as np
 
+from twomass_bringup.settings import RunConfig
+from twomass_bringup.simcore import LoopResult, run_loop
 from twomass_common import topics
 from twomass_common.bagio import RunWriter, string_message
 from twomass_common.jointstate import JointStateCodec
 from twomass_control.controller import SpeedController
 from twomass_estimators import registry
-from twomass_bringup.settings import RunConfig
-from twomass_bringup.simcore import LoopResult, run_loop
 from twomass_plant.plant import Plant
 
-__all__ = ["SimulationSummary", "simulate", "stamps_ns", "write_run"]
+__all__ = ["SimulationSummary", "run", "stamps_ns", "write_run"]
 
 
 def stamps_ns(n: int, Ts: float) -> np.ndarray:
@@ -53,16 +53,18 @@ def write_run(out: str | Path, cfg: RunConfig, res: LoopResult, *, storage: str 
     """Write a run in the topic contract; returns the message count per topic."""
     n = res.n
     t = stamps_ns(n, cfg.plant.Ts)
-    blocks: list[tuple[str, list[bytes]]] = [
-        (topics.REFERENCE, JointStateCodec(topics.REFERENCE_NAMES).encode(t, res.w_ref[:n])),
-        (topics.MEASUREMENT, JointStateCodec(topics.MEASUREMENT_NAMES).encode(t, res.meas[:n])),
-        (topics.STATE, JointStateCodec(topics.STATE_NAMES).encode(t, res.state[:n])),
+    blocks: list[tuple[str, np.ndarray]] = [
+        (topics.REFERENCE, JointStateCodec(topics.REFERENCE_NAMES)
+         .encode_rows(t, res.w_ref[:n])),
+        (topics.MEASUREMENT, JointStateCodec(topics.MEASUREMENT_NAMES)
+         .encode_rows(t, res.meas[:n])),
+        (topics.STATE, JointStateCodec(topics.STATE_NAMES).encode_rows(t, res.state[:n])),
         (topics.COMMAND, JointStateCodec(topics.COMMAND_NAMES, cfg.feedback)
-         .encode(t, res.command[:n])),
+         .encode_rows(t, res.command[:n])),
     ]
     for name, values in res.estimates.items():
         blocks.append((topics.estimate_topic(name),
-                       JointStateCodec(topics.ESTIMATE_NAMES).encode(t, values[:n])))
+                       JointStateCodec(topics.ESTIMATE_NAMES).encode_rows(t, values[:n])))
     info = {**cfg.record(), "source": source, "samples": n}
     writer = RunWriter(out, storage=storage, compress=compress)
     try:
@@ -71,13 +73,8 @@ def write_run(out: str | Path, cfg: RunConfig, res: LoopResult, *, storage: str 
             writer.add(topic, topics.JOINT_STATE)
         writer.set_run_info(info)
         writer.write(topics.RUN_INFO, 0, string_message(json.dumps(info, sort_keys=True)))
-        # Sample by sample, so the bag is in time order as a recorder would write it.
-        conns = [(topic, raws) for topic, raws in blocks]
-        write = writer.write
-        for k in range(n):
-            tk = int(t[k])
-            for topic, raws in conns:
-                write(topic, tk, raws[k])
+        # Sample by sample across topics, so the bag is in time order as a recorder's is.
+        writer.write_samples([b[0] for b in blocks], t, [b[1] for b in blocks])
     finally:
         writer.close()
     return dict(writer.counts)

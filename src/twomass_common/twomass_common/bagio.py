@@ -10,15 +10,16 @@ import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 
-from twomass_common import topics
+from twomass_common import mcapbulk, topics
 from twomass_common.errors import BagError
-from twomass_common.jointstate import JointStateCodec, typestore
+from twomass_common.jointstate import JointStateCodec, string_cdr, typestore
+from twomass_common.msgdefs import MSGDEFS
 
 __all__ = ["RunData", "RunWriter", "Series", "read_run", "sample_table"]
 
@@ -55,8 +56,14 @@ class RunWriter:
     def add(self, topic: str, msgtype: str, *, qos: Sequence[Any] = ()) -> None:
         """Declare a topic before its first message."""
         if topic not in self._conns:
-            self._conns[topic] = self._writer.add_connection(
-                topic, msgtype, typestore=typestore(), offered_qos_profiles=qos)
+            if msgtype in MSGDEFS:
+                msgdef, rihs01 = MSGDEFS[msgtype]
+                conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef,
+                                                   rihs01=rihs01, offered_qos_profiles=qos)
+            else:
+                conn = self._writer.add_connection(topic, msgtype, typestore=typestore(),
+                                                   offered_qos_profiles=qos)
+            self._conns[topic] = conn
             self.counts[topic] = 0
 
     def write(self, topic: str, t_ns: int, raw: bytes) -> None:
@@ -72,6 +79,24 @@ class RunWriter:
             w(conn, int(t), raw)
             n += 1
         self.counts[topic] += n
+
+    def write_samples(self, names: Sequence[str], t_ns: np.ndarray,
+                      rows: Sequence[np.ndarray]) -> None:
+        """Write sample k of every topic in ``names`` at ``t_ns[k]``, in time order.
+
+        ``rows[i]`` holds topic i's messages, one a row ([n, size] uint8, as
+        ``JointStateCodec.encode_rows`` gives): the simulator's path for whole runs.
+        """
+        conns = [self._conns[t] for t in names]
+        if mcapbulk.supported(self._writer):
+            mcapbulk.write_samples(self._writer, conns, t_ns, rows)
+        else:
+            write = self._writer.write
+            for k, t in enumerate(t_ns.tolist()):
+                for conn, r in zip(conns, rows, strict=True):
+                    write(conn, t, r[k].tobytes())
+        for t in names:
+            self.counts[t] += int(t_ns.size)
 
     def set_run_info(self, info: dict[str, Any]) -> None:
         """Keep what made the run in the bag's metadata as well as on its topic."""
@@ -90,9 +115,7 @@ class RunWriter:
 
 def string_message(text: str) -> bytes:
     """CDR bytes of a std_msgs/String."""
-    ts = typestore()
-    cls = ts.types[topics.STRING]
-    return bytes(ts.serialize_cdr(cls(data=text), topics.STRING))
+    return string_cdr(text)
 
 
 @dataclass
@@ -143,7 +166,7 @@ def _decode_joint_states(raws: list[bytes]) -> Series:
     """Decode a topic's JointStates, fast where the layout repeats (it always does here)."""
     ts = typestore()
     n = len(raws)
-    first = ts.deserialize_cdr(raws[0], topics.JOINT_STATE)
+    first: Any = ts.deserialize_cdr(raws[0], topics.JOINT_STATE)
     names = tuple(first.name)
     t_ns = np.empty(n, dtype=np.int64)
     vals = np.full((n, len(names)), np.nan)
@@ -154,7 +177,7 @@ def _decode_joint_states(raws: list[bytes]) -> Series:
     for i, raw in enumerate(raws):
         groups.setdefault(len(raw), []).append(i)
     for size, idx in groups.items():
-        msg = ts.deserialize_cdr(raws[idx[0]], topics.JOINT_STATE)
+        msg: Any = ts.deserialize_cdr(raws[idx[0]], topics.JOINT_STATE)
         if tuple(msg.name) != names or len(msg.position) != len(names):
             slow += idx
             continue
@@ -225,7 +248,7 @@ def read_run(path: str | Path, *, topic_names: Sequence[str] | None = None) -> R
         if types[topic] == topics.JOINT_STATE:
             series[topic] = _decode_joint_states(msgs)
         elif topic == topics.RUN_INFO and types[topic] == topics.STRING:
-            text = ts.deserialize_cdr(msgs[-1], topics.STRING).data
+            text = cast(Any, ts.deserialize_cdr(msgs[-1], topics.STRING)).data
     if text:
         try:
             info = json.loads(text)

@@ -9,19 +9,66 @@ from __future__ import annotations
 
 import struct
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
-from rosbags.typesys.store import Typestore
 
-__all__ = ["JointStateCodec", "typestore"]
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
-_SENTINEL = 1.2345678901234567e-300
+__all__ = ["JointStateCodec", "string_cdr", "typestore"]
+
+CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: plain CDR, little endian
+
+
+class _Cdr:
+    """Just enough of a CDR (little endian) writer for the contract's fixed layouts."""
+
+    def __init__(self) -> None:
+        self.body = bytearray()
+
+    def align(self, n: int) -> None:
+        self.body += b"\x00" * (-len(self.body) % n)
+
+    def u32(self, v: int) -> None:
+        self.align(4)
+        self.body += struct.pack("<I", v)
+
+    def string(self, s: str) -> None:
+        data = s.encode()
+        self.u32(len(data) + 1)
+        self.body += data + b"\x00"
+
+
+def _template(names: tuple[str, ...], frame_id: str) -> tuple[bytes, int]:
+    """CDR of a JointState with zero stamp and values; returns (bytes, offset of position)."""
+    w = _Cdr()
+    w.body += struct.pack("<iI", 0, 0)  # header.stamp
+    w.string(frame_id)
+    w.u32(len(names))
+    for n in names:
+        w.string(n)
+    w.u32(len(names))  # position
+    w.align(8)
+    offset = len(CDR_LE) + len(w.body)
+    w.body += b"\x00" * (8 * len(names))
+    w.u32(0)  # velocity
+    w.u32(0)  # effort
+    return CDR_LE + bytes(w.body), offset
+
+
+def string_cdr(text: str) -> bytes:
+    """CDR bytes of a std_msgs/String."""
+    w = _Cdr()
+    w.string(text)
+    return CDR_LE + bytes(w.body)
 
 
 @lru_cache(maxsize=1)
 def typestore() -> Typestore:
-    """The ROS 2 Jazzy typestore (type hashes match rclpy's)."""
+    """The ROS 2 Jazzy typestore (type hashes match rclpy's); built on first use only."""
+    from rosbags.typesys import Stores, get_typestore
+
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -32,24 +79,19 @@ class JointStateCodec:
         """Build the byte template of this layout."""
         self.names = tuple(names)
         self.frame_id = frame_id
-        ts = typestore()
-        js = ts.types["sensor_msgs/msg/JointState"]
-        hdr = ts.types["std_msgs/msg/Header"]
-        tm = ts.types["builtin_interfaces/msg/Time"]
-        m = len(names)
-        probe = np.array([_SENTINEL * (i + 2) for i in range(m)])
-        msg = js(header=hdr(stamp=tm(sec=0, nanosec=0), frame_id=frame_id),
-                 name=list(names), position=probe, velocity=np.empty(0), effort=np.empty(0))
-        raw = bytes(ts.serialize_cdr(msg, js.__msgtype__))
-        self.offset = raw.find(probe.astype("<f8").tobytes()) if m else len(raw) - 12
-        if self.offset < 0:
-            raise RuntimeError("JointState layout not found in its own CDR bytes")
+        self.m = len(names)
+        raw, self.offset = _template(self.names, frame_id)
         self.template = np.frombuffer(raw, dtype=np.uint8).copy()
         self.size = len(raw)
-        self.m = m
 
     def encode(self, stamps_ns: np.ndarray, values: np.ndarray) -> list[bytes]:
         """Serialise N messages: ``stamps_ns`` [N] int64, ``values`` [N, m] p.u."""
+        flat = self.encode_rows(stamps_ns, values).tobytes()
+        size = self.size
+        return [flat[i * size:(i + 1) * size] for i in range(len(flat) // size)]
+
+    def encode_rows(self, stamps_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Serialise N messages into an [N, size] uint8 array, one message a row."""
         stamps = np.asarray(stamps_ns, dtype=np.int64)
         n = stamps.size
         rows = np.tile(self.template, (n, 1))
@@ -58,9 +100,7 @@ class JointStateCodec:
         rows[:, 8:12] = nsec.astype("<u4").view(np.uint8).reshape(n, 4)
         vals = np.ascontiguousarray(np.asarray(values, dtype="<f8").reshape(n, self.m))
         rows[:, self.offset:self.offset + 8 * self.m] = vals.view(np.uint8).reshape(n, -1)
-        flat = rows.tobytes()
-        size = self.size
-        return [flat[i * size:(i + 1) * size] for i in range(n)]
+        return rows
 
     def encode_one(self, stamp_ns: int, values: tuple[float, ...] | list[float]) -> bytes:
         """Serialise one message (the nodes' per-sample path)."""

@@ -20,6 +20,7 @@ on every machine for the same seed.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -185,7 +186,7 @@ def _signal(data: Any, key: str, where: str) -> Signal:
                             "[t, value] pairs") from None
     if any(not (math.isfinite(t) and math.isfinite(v)) for t, v in out):
         raise ScenarioError(f"{where}: {key}.points must be finite numbers")
-    if any(b[0] < a[0] for a, b in zip(out, out[1:], strict=False)):
+    if any(b[0] < a[0] for a, b in itertools.pairwise(out)):
         raise ScenarioError(f"{where}: {key}.points must be in non-decreasing time order")
     return Signal(out, interp)
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from twomass_common.config import param
+from twomass_plant.kernels import LIB, ptr
 
 __all__ = ["ControllerParams", "Gains", "SpeedController", "control_step", "gains"]
 
@@ -69,17 +69,16 @@ def packed(c: ControllerParams, g: Gains) -> np.ndarray:
     return np.array([g.KP, g.KI, g.k1, g.k2, c.Ts, c.me_max, tt], dtype=np.float64)
 
 
-@njit(cache=True)
 def control_step(g: np.ndarray, integ: np.ndarray, w_ref: float, w1: float, w2: float,
                  ms: float) -> float:
-    """One sample of the controller; ``integ[0]`` is the PI integrator, updated in place."""
-    e = w_ref - w1 - g[G_K2] * (w1 - w2)  # PI input with the k2 feedback
-    u = g[G_KP] * e + integ[0] - g[G_K1] * ms  # eq. 9, minus the k1 feedback
-    lim = g[G_MEMAX]
-    u_sat = min(max(u, -lim), lim)
-    # Back-calculation anti-windup: at the limit the integrator tracks the saturated output.
-    integ[0] += g[G_TS] * (g[G_KI] * e + (u_sat - u) / g[G_TT])
-    return u_sat
+    """One sample of the controller; ``integ[0]`` is the PI integrator, updated in place.
+
+    The C kernel computes, with e = w_ref - w1 - k2 (w1 - w2) (the k2 feedback at the
+    PI input) and u = KP e + x_I - k1 ms (eq. 9 minus the k1 feedback): me_ref = u limited
+    to +-me_max, and x_I += Ts (KI e + (me_ref - u) / Tt), the back-calculation
+    anti-windup that makes the integrator track the limited output.
+    """
+    return float(LIB.tm_control_step(ptr(g), ptr(integ), w_ref, w1, w2, ms))
 
 
 class SpeedController:
@@ -91,7 +90,8 @@ class SpeedController:
         self.gains = gains(params, feedbacks=feedbacks)
         self.packed = packed(params, self.gains)
         self.integ = np.zeros(1)
+        self._ptrs = (ptr(self.packed), ptr(self.integ))
 
     def step(self, w_ref: float, w1: float, w2: float, ms: float) -> float:
         """Return me_ref for this sample from the reference, w1 and the fed-back w2, ms."""
-        return float(control_step(self.packed, self.integ, w_ref, w1, w2, ms))
+        return float(LIB.tm_control_step(self._ptrs[0], self._ptrs[1], w_ref, w1, w2, ms))

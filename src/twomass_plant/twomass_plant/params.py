@@ -90,6 +90,6 @@ def preset(name: str) -> PlantParams:
         raise ConfigError(
             f"unknown plant preset {name!r} (expected one of: {', '.join(PRESETS)})"
         )
-    out = dataclasses.replace(PlantParams(), **PRESETS[name])
+    out = dataclasses.replace(PlantParams(), **PRESETS[name])  # type: ignore[arg-type]
     validate(out, "plant")
     return out

@@ -7,6 +7,7 @@ from typing import NamedTuple
 import numpy as np
 
 from twomass_plant import dynamics
+from twomass_plant.kernels import LIB, ptr
 from twomass_plant.params import PlantParams
 
 __all__ = ["NOISE_BLOCK", "Measurement", "Plant", "noise_sequence"]
@@ -50,6 +51,10 @@ class Plant:
         self._block = -1
         self.meas = np.zeros(3)
         self.state = np.zeros(6)
+        # The arrays live as long as the plant and are only changed in place, so their
+        # pointers are taken once: the per-sample path is then one C call each way.
+        self._ptrs = (ptr(self.x), ptr(self._counts), ptr(self._p), ptr(self.meas),
+                      ptr(self.state))
 
     def _noise_at(self, k: int) -> float:
         block, j = divmod(k, NOISE_BLOCK)
@@ -60,11 +65,11 @@ class Plant:
 
     def outputs(self, mL_active: float = 0.0, mL_passive: float = 0.0) -> Measurement:
         """Sample the sensors at t_k; the true state is left in ``self.state``."""
-        dynamics.outputs(self.x, self._counts, mL_active, mL_passive, self._noise_at(self.k),
-                         self._p, self.meas, self.state)
+        x, counts, p, meas, state = self._ptrs
+        LIB.tm_outputs(x, counts, mL_active, mL_passive, self._noise_at(self.k), p, meas, state)
         return Measurement(float(self.meas[0]), float(self.meas[1]), float(self.meas[2]))
 
     def advance(self, me_ref: float, mL_active: float = 0.0, mL_passive: float = 0.0) -> None:
         """Apply ``me_ref`` (held over the period) and integrate to the next sample."""
-        dynamics.advance(self.x, me_ref, mL_active, mL_passive, self._p)
+        LIB.tm_advance(self._ptrs[0], me_ref, mL_active, mL_passive, self._ptrs[2])
         self.k += 1

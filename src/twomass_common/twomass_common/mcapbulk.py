@@ -1,0 +1,79 @@
+"""Bulk writing of whole runs into a rosbags MCAP bag: the simulator's fast path.
+
+rosbags writes one message per Python call (about 6 us each here); a simulated run is
+known whole in advance and every message of a topic has the same size, so the MCAP
+message records of many samples are laid out with numpy and handed to the rosbags
+storage writer chunk by chunk. This leans on the internals of the pinned rosbags 0.11.9
+(``McapWriter.chunk``, ``close_chunk``); ``supported()`` checks them, and callers fall back
+to the one-message-at-a-time path when they are not there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from rosbags.interfaces import Connection
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.storage_mcap import McapWriter
+
+__all__ = ["supported", "write_samples"]
+
+_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, record length, channel, sequence, log and publish time
+_CHUNK_BYTES = 1 << 20  # what rosbags uses: close a chunk past 1 MiB
+
+
+def supported(writer: Writer) -> bool:
+    """Whether ``writer`` is an MCAP writer whose internals this module knows."""
+    st = getattr(writer, "storage", None)
+    return (isinstance(st, McapWriter) and hasattr(st, "chunk") and hasattr(st, "close_chunk")
+            and hasattr(st.chunk, "bio") and hasattr(st.chunk, "msgs")
+            and hasattr(writer, "counts"))
+
+
+def write_samples(writer: Writer, conns: Sequence[Connection], t_ns: np.ndarray,
+                  rows: Sequence[np.ndarray]) -> None:
+    """Write sample k of every connection at log time ``t_ns[k]``, samples in time order.
+
+    ``rows[c]`` is an [n, size_c] uint8 array: message k of connection c in row k.
+    """
+    st = writer.storage
+    assert isinstance(st, McapWriter)
+    n = int(t_ns.size)
+    if n == 0:
+        return
+    sizes = [r.shape[1] for r in rows]
+    per = [_HEADER + s for s in sizes]
+    stride = sum(per)
+    recs = np.zeros((n, stride), dtype=np.uint8)
+    t8 = np.asarray(t_ns, dtype="<u8").view(np.uint8).reshape(n, 8)
+    starts = np.cumsum([0, *per[:-1]])
+    for c, (conn, r, size, start) in enumerate(zip(conns, rows, sizes, starts, strict=True)):
+        rec = recs[:, start:start + per[c]]
+        rec[:, 0] = 0x05  # MCAP Message record
+        rec[:, 1:9] = np.frombuffer(int(per[c] - 9).to_bytes(8, "little"), dtype=np.uint8)
+        rec[:, 9:11] = np.frombuffer(int(conn.id).to_bytes(2, "little"), dtype=np.uint8)
+        rec[:, 15:23] = t8
+        rec[:, 23:31] = t8
+        rec[:, 31:31 + size] = r
+    per_chunk = max(1, _CHUNK_BYTES // stride)
+    times = [int(t) for t in t_ns]
+    for a in range(0, n, per_chunk):
+        b = min(n, a + per_chunk)
+        chunk = st.chunk
+        base = chunk.bio.tell()
+        chunk.bio.write(recs[a:b].tobytes())
+        for c, conn in enumerate(conns):
+            offs = range(base + int(starts[c]), base + int(starts[c]) + (b - a) * stride, stride)
+            chunk.msgs[conn.id].extend(zip(times[a:b], offs, strict=True))
+        chunk.message_start_time = min(chunk.message_start_time, times[a])
+        chunk.message_end_time = max(chunk.message_end_time, times[b - 1])
+        if chunk.bio.tell() > _CHUNK_BYTES:
+            st.close_chunk()
+    st.message_start_time = min(st.message_start_time, times[0])
+    st.message_end_time = max(st.message_end_time, times[-1])
+    for conn in conns:
+        st.channel_stats[conn.id] += n
+        writer.counts[conn.id] += n
+    writer.min_timestamp = min(writer.min_timestamp, times[0])
+    writer.max_timestamp = max(writer.max_timestamp, times[-1])
