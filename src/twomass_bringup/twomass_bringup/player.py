@@ -100,7 +100,9 @@ class Player:
             if c.topic not in by_topic:
                 offered = list(getattr(c.ext, "offered_qos_profiles", []) or [])
                 reliable = not offered or offered[0].reliability != QosReliability.BEST_EFFORT
-                latched = bool(offered) and offered[0].durability == QosDurability.TRANSIENT_LOCAL
+                # The contract's sample topics are transient local; a bag without QoS
+                # (the simulator's) gets that too, which any subscriber can match.
+                latched = not offered or offered[0].durability != QosDurability.VOLATILE
                 qos = QoSProfile(
                     history=HistoryPolicy.KEEP_LAST, depth=_DEPTH,
                     reliability=(ReliabilityPolicy.RELIABLE if reliable
