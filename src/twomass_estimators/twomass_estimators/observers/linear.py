@@ -1,0 +1,135 @@
+"""What the Kalman filter and the Luenberger observer share: model settings and input handling."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from twomass_common.config import param, validate
+from twomass_common.errors import ConfigError
+from twomass_estimators.observers.model import (
+    DISCRETISATIONS,
+    N_X,
+    StateSpace,
+    discretise,
+    input_weights,
+)
+
+__all__ = ["LinearObserver", "ModelConfig", "model_defaults"]
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """What an observer believes about the plant; defaults are the ``rig`` preset's."""
+
+    T1: float = param(0.203, "motor time constant of the model (eq. 1)", unit="s", lo=0.0,
+                      lo_open=True)
+    T2: float = param(0.203, "load time constant of the model (eq. 2)", unit="s", lo=0.0,
+                      lo_open=True)
+    Tc: float = param(0.0026, "shaft stiffness time constant of the model (eq. 3)",
+                      unit="s", lo=0.0, lo_open=True)
+    Ts: float = param(0.001, "sampling period", unit="s", lo=0.0, lo_open=True)
+    Tm: float = param(0.0005, "torque-loop time constant assumed when averaging the "
+                      "measured torque over a period (0: me(k) was held)", unit="s", lo=0.0)
+    mean_speed: bool = param(True, "the measured w1 is the mean over the last period "
+                             "(encoder count difference), not the value at t_k")
+    mf1_c: float = param(0.02, "Coulomb friction torque of the motor, compensated in the "
+                         "input (0 with mf1_v = 0: the purely linear model)", unit="p.u.",
+                         lo=0.0)
+    mf1_v: float = param(0.01, "viscous friction coefficient of the motor, compensated in "
+                         "the input", unit="p.u.", lo=0.0)
+    w_stick: float = param(0.002, "tanh width of the Coulomb friction", unit="p.u.", lo=0.0,
+                           lo_open=True)
+    discretisation: str = param("zoh", "sampling of the model: zoh (exact, matrix "
+                                "exponential) or euler")
+
+    def check(self, section: str) -> None:
+        """Range-check every field; an unknown discretisation is a ConfigError."""
+        validate(self, section)
+        if self.discretisation not in DISCRETISATIONS:
+            raise ConfigError(f"parameter '{section}.discretisation' = "
+                              f"{self.discretisation!r}: expected one of "
+                              f"{', '.join(DISCRETISATIONS)}")
+
+    def state_space(self) -> StateSpace:
+        """The sampled model these settings describe."""
+        return discretise(self.T1, self.T2, self.Tc, self.Ts, method=self.discretisation,
+                          mean_speed=self.mean_speed)
+
+
+def model_defaults(preset: str) -> dict[str, Any]:
+    """Model settings that match a plant preset (its constants and its sensors)."""
+    from twomass_plant.params import preset as plant_preset
+
+    p = plant_preset(preset)
+    return {"T1": p.T1, "T2": p.T2, "Tc": p.Tc, "Ts": p.Ts, "Tm": p.Tm,
+            "mean_speed": p.ppr > 0, "mf1_c": p.mf1_c, "mf1_v": p.mf1_v,
+            "w_stick": p.w_stick}
+
+
+class LinearObserver:
+    """Predict with the measured torque, correct with the measured speed; NaN-safe.
+
+    A sample whose me is not finite is predicted with the last finite me; a sample
+    whose w1 is not finite is predicted only. Either is counted in ``rejected`` and
+    never reaches the state.
+    """
+
+    name = "linear_observer"
+    connections: int | None = None
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        """Sample the model of ``cfg``."""
+        self.model = cfg.state_space()
+        self.a0, self.a1 = input_weights(cfg.Tm, cfg.Ts)
+        self.mf1_c, self.mf1_v, self.w_stick = cfg.mf1_c, cfg.mf1_v, cfg.w_stick
+        self.rejected = 0
+        self._me_prev = 0.0  # p.u., last finite measured torque
+
+    def reset(self) -> None:
+        """Back to rest: zero state, zero torque history, no rejected samples."""
+        self.rejected = 0
+        self._me_prev = 0.0  # p.u., last finite measured torque
+        self.set_state(np.zeros(N_X))
+
+    @property
+    def x(self) -> np.ndarray:
+        """The current estimate [w1, w2, ms, mL] [p.u.]."""
+        raise NotImplementedError
+
+    def set_state(self, x: np.ndarray) -> None:
+        """Set the estimate [w1, w2, ms, mL] (e.g. a deliberately wrong start)."""
+        raise NotImplementedError
+
+    def _predict(self, u: float) -> None:
+        raise NotImplementedError
+
+    def _correct(self, z: float) -> None:
+        raise NotImplementedError
+
+    def _estimate(self) -> tuple[float, float]:
+        raise NotImplementedError
+
+    def step(self, w1: float, me: float) -> tuple[float, float]:
+        """Return (w2_hat, ms_hat) [p.u.] after the measurements of sample k."""
+        bad = False
+        if not math.isfinite(me):
+            me, bad = self._me_prev, True
+        u = self.a0 * me + self.a1 * self._me_prev  # mean torque over the period
+        self._me_prev = me
+        if self.mf1_c or self.mf1_v:
+            # Motor friction at the last estimated w1: the linear model would see it as
+            # shaft torque, since w1 alone cannot tell the two apart.
+            w1_hat = float(self.x[0])
+            u -= self.mf1_c * math.tanh(w1_hat / self.w_stick) + self.mf1_v * w1_hat
+        self._predict(u)
+        if math.isfinite(w1):
+            self._correct(w1 - self.model.D * u)
+        else:
+            bad = True
+        if bad:
+            self.rejected += 1
+        return self._estimate()

@@ -1,0 +1,62 @@
+"""Registers ``kalman`` and ``luenberger`` with the estimator registry (on import)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from twomass_common.config import load_yaml_mapping, override
+from twomass_estimators import registry
+from twomass_estimators.observers.kalman import KalmanConfig, KalmanEstimator
+from twomass_estimators.observers.linear import model_defaults
+from twomass_estimators.observers.luenberger import LuenbergerConfig, LuenbergerEstimator
+
+__all__ = ["kalman", "kalman_config", "luenberger", "luenberger_config"]
+
+# Tuned settings per plant preset, applied over the model defaults of that preset
+# (docs/estimators-model-based.md: how they were found). Presets not listed use the
+# config class defaults, which are the rig's.
+KALMAN_TUNED: dict[str, dict[str, float]] = {}
+LUENBERGER_TUNED: dict[str, dict[str, float]] = {}
+
+
+def _options(name: str, model: str | None, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Options from a YAML file given as ``model`` (a mapping of fields), then ``options``."""
+    out: dict[str, Any] = {}
+    if model is not None:
+        out.update(load_yaml_mapping(model, f"{name} parameter file"))
+    out.update(options)
+    return out
+
+
+def kalman_config(preset: str = "rig", **options: Any) -> KalmanConfig:
+    """The Kalman filter settings for a plant preset, with ``options`` overriding fields."""
+    values = {**model_defaults(preset), **KALMAN_TUNED.get(preset, {}), **options}
+    cfg = override(KalmanConfig(), values, "kalman")
+    cfg.check("kalman")
+    return cfg
+
+
+def luenberger_config(preset: str = "rig", **options: Any) -> LuenbergerConfig:
+    """The Luenberger observer settings for a plant preset, ``options`` overriding fields."""
+    values = {**model_defaults(preset), **LUENBERGER_TUNED.get(preset, {}), **options}
+    cfg = override(LuenbergerConfig(), values, "luenberger")
+    cfg.check("luenberger")
+    return cfg
+
+
+def kalman(*, preset: str = "rig", model: str | None = None,
+           **options: Any) -> KalmanEstimator:
+    """Factory of ``kalman``; ``model`` may name a YAML file of KalmanConfig fields."""
+    return KalmanEstimator(kalman_config(preset, **_options("kalman", model, options)))
+
+
+def luenberger(*, preset: str = "rig", model: str | None = None,
+               **options: Any) -> LuenbergerEstimator:
+    """Factory of ``luenberger``; ``model`` may name a YAML file of LuenbergerConfig fields."""
+    return LuenbergerEstimator(
+        luenberger_config(preset, **_options("luenberger", model, options)))
+
+
+registry.register("kalman", kalman)
+registry.register("luenberger", luenberger)
