@@ -14,7 +14,7 @@ export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt requirements-dev.txt $(foreach p,$(PKGS),src/$(p)/pyproject.toml) src/twomass_plant/setup.py src/twomass_plant/twomass_plant/csrc/twomass_kernels.c
+$(STAMP): requirements.txt requirements-dev.txt $(foreach p,$(PKGS),src/$(p)/pyproject.toml src/$(p)/setup.py) src/twomass_plant/twomass_plant/csrc/twomass_kernels.c
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements.txt -r requirements-dev.txt
 	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --config-settings editable_mode=compat $(foreach p,$(PKGS),-e src/$(p))

@@ -1,0 +1,6 @@
+"""colcon (ament_python) entry: metadata lives in pyproject.toml; this adds the ament index files."""
+
+from setuptools import setup
+
+setup(data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_control"]),
+                  ("share/twomass_control", ["package.xml"])])
