@@ -116,3 +116,15 @@ def test_existing_output_is_not_overwritten(step_bag: Path) -> None:
     proc = run_cli("simulate", "--scenario", "step", "--out", str(step_bag))
     assert proc.returncode == 2 and "already exists" in proc.stderr
     assert len(read_run(step_bag).topic(topics.STATE)) == 1000
+
+
+def test_repeat_from_the_bag_alone(tmp_path: Path) -> None:
+    """--repeat BAG reruns a recorded run from its run_info: the same samples."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_cli("simulate", "--scenario", "step", "--set", "plant.seed=5", "--set",
+            "controller.w0=35", "--out", str(a), check=True)
+    run_cli("simulate", "--repeat", str(a), "--out", str(b), check=True)
+    ta, tb = sample_table(read_run(a)), sample_table(read_run(b))
+    for key in EXPORT_COLUMNS[:-1]:
+        assert np.array_equal(ta[key], tb[key]), key
+    assert read_run(b).info["controller"]["w0"] == 35.0

@@ -38,7 +38,17 @@ def _run(args: argparse.Namespace) -> int:
     from twomass_bringup import simulate
     from twomass_common.errors import TwomassError
 
-    cfg = config_from(args)
+    if args.repeat:
+        from twomass_bringup.settings import from_record
+        from twomass_common.bagio import read_run
+        from twomass_common.errors import BagError
+
+        info = read_run(args.repeat).info
+        if not info:
+            raise BagError(f"bag '{args.repeat}' has no /twomass/run_info to repeat")
+        cfg = from_record(info, args.repeat)
+    else:
+        cfg = config_from(args)
     summary = simulate.run(cfg)
     counts = simulate.write_run(args.out, cfg, summary.result, storage=args.storage,
                                 compress=not args.no_compress)
@@ -63,6 +73,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("simulate", help="run the closed loop offline and write a bag")
     add_run_options(p)
     p.add_argument("--out", required=True, metavar="BAG", help="bag folder to create")
+    p.add_argument("--repeat", metavar="BAG", help="repeat the run recorded in BAG (its "
+                   "scenario, preset, seed and every parameter); other run options are ignored")
     p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"))
     p.add_argument("--no-compress", action="store_true", help="write without zstd")
     p.set_defaults(func=_run)

@@ -14,7 +14,7 @@ from twomass_common.scenarios import Scenario
 from twomass_control.controller import ControllerParams, gains
 from twomass_plant.params import PlantParams, preset
 
-__all__ = ["FEEDBACK_BUILTIN", "RunConfig", "resolve"]
+__all__ = ["FEEDBACK_BUILTIN", "RunConfig", "from_record", "resolve"]
 
 # Feedback sources that are not estimators: the plant's true w2, ms, or no feedback.
 FEEDBACK_BUILTIN = ("true", "none")
@@ -81,3 +81,17 @@ def resolve(*, scenario: str, plant: str = "rig", feedback: str = "true",
     if feedback not in FEEDBACK_BUILTIN and feedback not in ests:
         ests = (*ests, feedback)
     return RunConfig(scen, plant, plant_p, ctrl_p, feedback, ests)
+
+
+def from_record(info: dict[str, Any], where: str) -> RunConfig:
+    """Rebuild the RunConfig of a recorded run from its run_info (``twomass simulate --repeat``)."""
+    from twomass_common.errors import BagError
+
+    try:
+        scen = scenarios.from_mapping(info["scenario"], where)
+        plant_p = override(PlantParams(), info["plant"], "plant")
+        ctrl_p = override(ControllerParams(), info["controller"], "controller")
+        return RunConfig(scen, str(info["preset"]), plant_p, ctrl_p, str(info["feedback"]),
+                         tuple(info.get("estimators", ())), dict(info.get("models", {})))
+    except KeyError as exc:
+        raise BagError(f"{where}: run_info lacks {exc.args[0]!r}; cannot repeat the run") from None
