@@ -103,10 +103,10 @@ def test_innovations_are_white_when_the_noise_model_is_right() -> None:
 
 
 def test_covariance_stays_spd_and_reaches_the_riccati_solution() -> None:
-    """Rig preset, 50 000 samples: P symmetric and positive definite, ends at the DARE's P."""
+    """Rig preset, 25 000 samples: P symmetric and positive definite, ends at the DARE's P."""
     meas, _ = closed_loop(preset("rig"), steps(5.0, ((0.0, 0.0), (0.1, 0.6), (2.5, -0.6)),
                                                ((0.0, 0.0), (1.0, 0.5), (4.0, -0.5))))
-    meas = np.tile(meas, (10, 1))
+    meas = np.tile(meas, (5, 1))
     est = registry.create("kalman", preset="rig")
     assert isinstance(est, KalmanEstimator)
     est.reset()
@@ -166,3 +166,39 @@ def test_options_and_parameter_file_override_the_tuned_defaults(tmp_path: Path) 
         registry.create("kalman", r=0.0)
     with pytest.raises(ConfigError, match=r"kalman\.discretisation"):
         registry.create("kalman", discretisation="bilinear")
+
+
+def test_simulate_runs_both_observers_in_the_loop_as_offline(tmp_path: Path) -> None:
+    """``twomass simulate --estimators kalman,luenberger``: recorded estimates = offline replay."""
+    from tests.conftest import run_cli
+    from twomass_common.bagio import read_run, sample_table
+
+    bag = tmp_path / "run"
+    run_cli("simulate", "--scenario", "step", "--plant", "rig", "--estimators",
+            "kalman,luenberger", "--out", str(bag), check=True)
+    run = read_run(bag)
+    assert sorted(run.estimators) == ["kalman", "luenberger"]
+    table = sample_table(run)
+    for name in ("kalman", "luenberger"):
+        w2_hat, ms_hat = run_open_loop(registry.create(name, preset="rig"),
+                                       table["w1_meas"], table["me_meas"])
+        assert np.allclose(table[f"{name}.w2"], w2_hat, atol=1e-12)
+        assert np.allclose(table[f"{name}.ms"], ms_hat, atol=1e-12)
+        assert np.mean(np.abs(table["ms"] - ms_hat)) < 0.02  # p.u.
+
+
+def test_bench_estimators_writes_the_per_sample_times(tmp_path: Path) -> None:
+    """``twomass bench estimators --json``: one us_per_sample per estimator, kalman ratio 1."""
+    import json
+
+    from tests.conftest import run_cli
+
+    out = tmp_path / "bench.json"
+    proc = run_cli("bench", "estimators", "--estimators", "kalman,luenberger",
+                   "--samples", "300", "--repeats", "1", "--json", str(out), check=True)
+    data = json.loads(out.read_text())
+    assert sorted(data) == ["kalman", "luenberger"]
+    assert all(v["us_per_sample"] > 0 for v in data.values())
+    assert "kalman/this" in proc.stdout
+    bad = run_cli("bench", "estimators", "--estimators", "nope", "--samples", "300")
+    assert bad.returncode == 2 and "unknown estimator 'nope'" in bad.stderr

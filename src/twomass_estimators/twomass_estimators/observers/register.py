@@ -15,9 +15,14 @@ __all__ = ["kalman", "kalman_config", "luenberger", "luenberger_config"]
 
 # Tuned settings per plant preset, applied over the model defaults of that preset
 # (docs/estimators-model-based.md: how they were found). Presets not listed use the
-# config class defaults, which are the rig's.
-KALMAN_TUNED: dict[str, dict[str, float]] = {}
-LUENBERGER_TUNED: dict[str, dict[str, float]] = {}
+# config class defaults, which are the rig's (quantised encoder speed).
+# With an exact speed sensor (clean, ideal) w1 is trusted almost fully: tiny R, fast poles.
+_EXACT_W1_KALMAN = {"q_w1": 1e-12, "q_w2": 1e-5, "q_ms": 1e-6, "q_mL": 1e-2, "r": 1e-12}
+_EXACT_W1_POLES = {"p1": -135.0, "p2": -1500.0, "p3": -2300.0, "p4": -3500.0}
+KALMAN_TUNED: dict[str, dict[str, float]] = {"clean": _EXACT_W1_KALMAN,
+                                             "ideal": _EXACT_W1_KALMAN}
+LUENBERGER_TUNED: dict[str, dict[str, float]] = {"clean": _EXACT_W1_POLES,
+                                                 "ideal": _EXACT_W1_POLES}
 
 
 def _options(name: str, model: str | None, options: Mapping[str, Any]) -> dict[str, Any]:
