@@ -53,7 +53,8 @@ def _run_info(reader: Any) -> dict[str, Any]:
     for conn, _t, raw in reader.messages(
             connections=[c for c in reader.connections if c.topic == topics.RUN_INFO]):
         try:
-            return dict(json.loads(typestore().deserialize_cdr(raw, conn.msgtype).data))
+            msg: Any = typestore().deserialize_cdr(raw, conn.msgtype)
+            return dict(json.loads(msg.data))
         except (ValueError, TypeError, AttributeError):
             return {}
     return {}

@@ -1,0 +1,139 @@
+"""The recorder node over DDS: SIGKILL mid-run then repair, play -> record round trip."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import BIN, run_cli
+from twomass_bringup.recorder import BagRecorder
+from twomass_common import topics
+from twomass_common.bagio import read_run
+from twomass_common.jointstate import JointStateCodec
+from twomass_common.jointstate import typestore as _typestore
+
+PLAYED = (topics.MEASUREMENT, topics.STATE, topics.COMMAND)
+
+
+def _source_bag(path: Path, n: int) -> None:
+    """n samples at 1 kHz of three contract topics plus the latched run_info string."""
+    t = np.arange(n, dtype=np.int64) * 1_000_000
+    k = np.arange(n, dtype=float)
+    rec = BagRecorder(path)
+    rec.add(topics.RUN_INFO, topics.STRING)
+    ts = _typestore()
+    info = ts.types[topics.STRING](data='{"source": "test"}')
+    rec.write(topics.RUN_INFO, 0, bytes(ts.serialize_cdr(info, topics.STRING)))
+    codecs = {tp: JointStateCodec(("k", "x", "y")) for tp in PLAYED}
+    for tp in PLAYED:
+        rec.add(tp, topics.JOINT_STATE)
+    rows = {tp: c.encode(t, np.c_[k, k * 0.5, -k]) for tp, c in codecs.items()}
+    for i in range(n):
+        for tp in PLAYED:
+            rec.write(tp, int(t[i]), rows[tp][i])
+    rec.close()
+
+
+def _start_recorder(out: Path, env: dict[str, str],
+                    storage: str = "mcap") -> subprocess.Popen[str]:
+    return subprocess.Popen([str(BIN / "twomass"), "bag", "record", "-o", str(out), "-s",
+                             storage],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _wait_subscribed(rec: subprocess.Popen[str], n: int) -> None:
+    """Read the recorder's 'recording TOPIC' lines until n topics are subscribed."""
+    assert rec.stdout is not None
+    seen = 0
+    while seen < n:
+        line = rec.stdout.readline()
+        assert line, "recorder ended early"
+        seen += line.startswith("recording /twomass/")
+
+
+def _messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    from rosbags.rosbag2 import Reader
+
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with Reader(bag) as r:
+        for conn, t, raw in r.messages():
+            out.setdefault(conn.topic, []).append((t, bytes(raw)))
+    return out
+
+
+def _padded(raw: bytes) -> bytes:
+    """CDR bytes as DDS delivers them: padded to a multiple of 4 (RTPS payload alignment)."""
+    return raw + b"\0" * (-len(raw) % 4)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_sigkill_then_repair_keeps_all_but_last_second(tmp_path: Path, ros_env: dict[str, str],
+                                                       storage: str) -> None:
+    """A recorder killed mid-run, repaired: every message older than 1 s before the kill is in."""
+    src, out = tmp_path / "src.bag", tmp_path / "rec.bag"
+    _source_bag(src, 6000)
+    rec = _start_recorder(out, ros_env, storage)
+    player = subprocess.Popen([str(BIN / "twomass"), "bag", "play", str(src), "--wait", "20"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                              env=ros_env)
+    try:
+        _wait_subscribed(rec, len(PLAYED) + 1)
+        time.sleep(2.5)
+        kill_ns = time.time_ns()
+        rec.send_signal(signal.SIGKILL)
+        rec.wait()
+    finally:
+        player.send_signal(signal.SIGINT)
+        player.wait(timeout=20)
+        if rec.poll() is None:
+            rec.kill()
+    assert not (out / "metadata.yaml").exists()
+    run_cli("bag", "repair", str(out), check=True, env=ros_env)
+    got = _messages(out)
+    for tp in PLAYED:
+        log_t = np.array([t for t, _ in got[tp]])
+        k = read_run(out).topic(tp)["k"]
+        assert k[0] == 0  # subscribed before the player began
+        np.testing.assert_array_equal(k, np.arange(k.size))  # no gap
+        # all that arrived more than 1 s before the kill is there (and then some)
+        assert log_t[-1] >= kill_ns - 1_000_000_000, (kill_ns - log_t[-1]) / 1e9
+
+
+@pytest.mark.parametrize("rate", [2.0])
+def test_play_then_record_gives_same_messages(tmp_path: Path, ros_env: dict[str, str],
+                                              rate: float) -> None:
+    """Play -> record gives back identical messages, spaced by the original timing / rate."""
+    src, out = tmp_path / "src.bag", tmp_path / "rec.bag"
+    n = 2000
+    _source_bag(src, n)
+    rec = _start_recorder(out, ros_env)
+    try:
+        _wait_subscribed(rec, 0)
+        run_cli("bag", "play", str(src), "--rate", str(rate), "--wait", "20", check=True,
+                env=ros_env)
+        time.sleep(1.0)
+        rec.send_signal(signal.SIGINT)
+        stdout, _ = rec.communicate(timeout=20)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+    assert rec.returncode == 0
+    assert f"{topics.STATE}: {n}" in stdout
+    a, b = _messages(src), _messages(out)
+    for tp in (*PLAYED, topics.RUN_INFO):
+        assert [_padded(r) for _, r in b[tp]] == [_padded(r) for _, r in a[tp]], tp
+    for tp in PLAYED:
+        ta = np.array([t for t, _ in a[tp]], dtype=float)
+        tb = np.array([t for t, _ in b[tp]], dtype=float)
+        # Receive times follow the bag times / rate. Bounds are loose on purpose: the
+        # machine is shared, and a player that fell behind catches up in a burst; but
+        # real time (span x2) or no pacing at all (span ~0) would fail them.
+        span_a, span_b = ta[-1] - ta[0], tb[-1] - tb[0]
+        assert 0.8 * span_a / rate < span_b < 1.25 * span_a / rate
+        scale, _ = np.polyfit(ta - ta[0], tb - tb[0], 1)
+        assert scale == pytest.approx(1 / rate, rel=0.15)
