@@ -187,3 +187,19 @@ def test_bad_inputs_are_one_line(tmp_path: Path) -> None:
     assert "missing topic" in line
     line = _one_line_error("bag", "play", str(good), "--topics", "/nope", "--wait", "0")
     assert "missing topic /nope" in line
+
+
+REFERENCE = Path(__file__).resolve().parents[2] / "bags"
+
+
+def test_reference_bags(tmp_path: Path) -> None:
+    """The committed reference bags open; the killed one is repaired to a readable bag."""
+    run = read_run(REFERENCE / "step_kalman.bag")
+    assert len(run.topic(topics.MEASUREMENT)) == 1000
+    assert run.estimators == ["kalman"]
+    assert bag_info(REFERENCE / "testing_rig.bag")["duration_s"] == pytest.approx(9.999)
+    killed = tmp_path / "killed.bag"
+    shutil.copytree(REFERENCE / "killed_recorder.bag", killed)
+    assert needs_repair(killed)
+    run_cli("bag", "repair", str(killed), check=True)
+    assert len(read_run(killed).topic(topics.MEASUREMENT)) > 500
