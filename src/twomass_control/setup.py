@@ -1,4 +1,4 @@
-"""colcon (ament_python) entry: metadata lives in pyproject.toml; this adds the ament index files."""
+"""colcon (ament_python) entry: metadata is in pyproject.toml; this adds the ament index."""
 
 from setuptools import setup
 
