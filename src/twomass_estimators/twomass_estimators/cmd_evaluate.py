@@ -1,0 +1,132 @@
+"""``twomass evaluate`` (every estimator over a run) and ``twomass study`` (structures)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["register"]
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from twomass_estimators.evaluation.evaluate import evaluate_run, format_table, write_outputs
+
+    names = [n.strip() for n in args.estimators.split(",") if n.strip()]
+    models = {}
+    for item in args.model:
+        name, sep, path = item.partition("=")
+        if not sep:
+            from twomass_common.errors import ConfigError
+
+            raise ConfigError(f"--model {item!r}: expected NAME=PATH")
+        models[name.strip()] = path.strip()
+    ev = evaluate_run(args.bag, names=names or None, preset=args.preset, models=models)
+    files = write_outputs(ev, args.out, plots=not args.no_plots)
+    print(format_table(ev))
+    print(f"wrote {len(files)} files into {args.out}: " + ", ".join(p.name for p in files))
+    return 0
+
+
+def _ints(text: str, what: str) -> list[int]:
+    from twomass_common.errors import ConfigError
+
+    try:
+        out = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"{what} {text!r}: expected comma-separated integers") from None
+    if not out or min(out) < 1:
+        raise ConfigError(f"{what} {text!r}: expected integers >= 1")
+    return out
+
+
+def _study(args: argparse.Namespace) -> int:
+    import json
+
+    import torch
+    from tqdm import tqdm
+
+    from twomass_common.config import override
+    from twomass_estimators.evaluation.plots import plot_study
+    from twomass_estimators.evaluation.study import format_study, run_study
+    from twomass_estimators.neural.dataset import load_runs
+    from twomass_estimators.neural.lm import LMConfig
+    from twomass_estimators.neural.train import TrainConfig
+
+    torch.set_num_threads(max(1, args.threads))
+    windows = _ints(args.windows, "--windows")
+    hiddens = _ints(args.hidden, "--hidden")
+    archs = [a.strip() for a in args.archs.split(",") if a.strip()]
+    targets = [t.strip() for t in args.targets.split(",") if t.strip()]
+    base = override(TrainConfig(), {"form": args.form, "pole": args.pole,
+                                    "block": args.block}, "study")
+    for a in archs:
+        override(base, {"arch": a}, "study").check()
+    for t in targets:
+        override(base, {"target": t}, "study").check()
+    lm = override(LMConfig(), {"restarts": args.restarts, "epochs": args.epochs}, "study")
+    runs = load_runs(args.bag)
+    tests = load_runs(args.test_bag) if args.test_bag else []
+    total = len(windows) * len(hiddens) * len(archs) * len(targets)
+    bar = tqdm(total=total, desc="study", file=sys.stderr, leave=False)
+
+    def progress(row: dict) -> None:  # type: ignore[type-arg]
+        bar.set_postfix(target=row["target"], arch=row["arch"], window=row["window"],
+                        hidden=row["hidden"], err=f"{row['eq12_percent']:.3f}%")
+        bar.update(1)
+
+    try:
+        rows = run_study(runs, tests, windows=windows, hiddens=hiddens, archs=archs,
+                         targets=targets, base=base, lm=lm, progress=progress)
+    finally:
+        bar.close()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "study.json").write_text(json.dumps({"rows": rows, "bags": args.bag,
+                                                "test_bags": args.test_bag}, indent=1) + "\n")
+    with (out / "study.csv").open("w") as fh:
+        keys = list(rows[0])
+        fh.write(",".join(keys) + "\n")
+        for r in rows:
+            fh.write(",".join(str(r[k]) for k in keys) + "\n")
+    png = plot_study(rows, out)
+    print(format_study(rows))
+    print(f"wrote {out / 'study.json'}, {out / 'study.csv'}, {png}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add ``evaluate`` and ``study``."""
+    p = sub.add_parser("evaluate", help="run every estimator over a recorded run (open "
+                       "loop) and score it with eq. 12")
+    p.add_argument("--bag", required=True, metavar="BAG", help="recorded or simulated run")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for metrics.json, "
+                   "estimates.csv and the plots")
+    p.add_argument("--estimators", default="", metavar="NAMES", help="comma-separated "
+                   "subset (default: every available estimator)")
+    p.add_argument("--preset", help="model set to use (default: the run's plant preset)")
+    p.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
+                   help="model folder or W2FILE,MSFILE for one estimator (repeatable)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.set_defaults(func=_evaluate)
+
+    s = sub.add_parser("study", help="sweep input window and hidden size for FF and CF "
+                       "networks (the paper's section 3)")
+    s.add_argument("--bag", required=True, nargs="+", action="extend", metavar="BAG",
+                   help="training bag(s)")
+    s.add_argument("--test-bag", nargs="+", action="extend", default=[], metavar="BAG",
+                   help="bag(s) to score on (default: the validation rows)")
+    s.add_argument("--out", default="study", metavar="DIR", help="output folder (default "
+                   "./study)")
+    s.add_argument("--windows", default="1,2,3,4,5", help="samples per signal to try "
+                   "(default 1,2,3,4,5)")
+    s.add_argument("--hidden", default="2,4,8,12", help="hidden sizes (default 2,4,8,12)")
+    s.add_argument("--archs", default="ff,cf", help="networks (default ff,cf)")
+    s.add_argument("--targets", default="w2,ms", help="targets (default w2,ms)")
+    s.add_argument("--form", default="diff", help="input form: raw, diff or laguerre")
+    s.add_argument("--pole", type=float, default=0.0, help="Laguerre pole (laguerre form)")
+    s.add_argument("--block", type=int, default=1, help="samples per block mean")
+    s.add_argument("--restarts", type=int, default=2, help="restarts per cell (default 2)")
+    s.add_argument("--epochs", type=int, default=200, help="LM epochs (default 200)")
+    s.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    s.set_defaults(func=_study)

@@ -1,0 +1,238 @@
+"""Input designs: how the network's input vector is built from the measured w1 and me.
+
+Every design is a linear map of the raw history window of the last ``L`` samples of
+``[w1, me]``, so training (a whole run at once) and inference (one sample at a time)
+share one matrix and cannot disagree. Numpy only.
+
+- ``raw``: w1(k), w1(k-1), ..., w1(k-n+1), the same for me (eq. 10 with n = 3).
+- ``diff``: backward differences of order 0..n-1 of the same samples; the same
+  information as ``raw``, better conditioned for training.
+- ``block > 1``: the samples above are block means over ``block`` samples each (a mean
+  of quantised speeds is a difference of encoder positions, so it is far less
+  quantised), which widens the window without adding inputs.
+- ``laguerre``: the first ``window`` discrete Laguerre filters of each signal, pole
+  ``pole`` (l_0 = sqrt(1-a^2) / (1 - a z^-1), l_j = l_(j-1) (z^-1 - a) / (1 - a z^-1)):
+  an orthonormal basis that summarises a long history (tens of ms) in a few inputs at
+  ``2 window`` multiply-adds per sample, recursively. Not a finite window.
+
+Samples before the run are taken equal to sample 0, in training and in the node alike.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from twomass_common.errors import ModelFileError
+
+__all__ = ["FORMS", "SIGNALS", "InputDesign", "InputStream", "history_matrix"]
+
+FORMS = ("raw", "diff", "laguerre")
+# Measured signals an estimator may use, in this order (never the plant's true state).
+SIGNALS = ("w1", "me")
+
+
+@dataclass(frozen=True)
+class InputDesign:
+    """Which delayed samples of measured w1 and me form the input vector."""
+
+    window: int = 3  # samples (or blocks) per signal; eq. 10 uses 3
+    form: str = "raw"  # raw samples or their backward differences
+    block: int = 1  # samples per block mean; 1 = single samples
+    pole: float = 0.0  # Laguerre pole a, 0 < a < 1 (laguerre form only)
+
+    def __post_init__(self) -> None:
+        """Reject designs that cannot be built."""
+        if not (1 <= self.window <= 64):
+            raise ModelFileError(f"input window = {self.window}: expected 1..64 samples")
+        if self.form not in FORMS:
+            raise ModelFileError(f"input form = {self.form!r}: expected one of "
+                                 f"{', '.join(FORMS)}")
+        if not (1 <= self.block <= 64):
+            raise ModelFileError(f"input block = {self.block}: expected 1..64 samples")
+        if self.form == "laguerre" and not (0.0 < self.pole < 1.0):
+            raise ModelFileError(f"Laguerre pole = {self.pole}: expected 0 < a < 1")
+
+    @property
+    def n_inputs(self) -> int:
+        """Length of the input vector."""
+        return self.window * len(SIGNALS)
+
+    @property
+    def history(self) -> int:
+        """Samples of history L a finite-window design reads, the current one included."""
+        return 1 if self.form == "laguerre" else self.window * self.block
+
+    def names(self) -> list[str]:
+        """Readable input names, e.g. ``w1(k-1)`` or ``d2 me``."""
+        out = []
+        for s in SIGNALS:
+            for j in range(self.window):
+                if self.form == "laguerre":
+                    out.append(f"lag{j} {s}")
+                    continue
+                base = f"{s}(k-{j})" if j else f"{s}(k)"
+                if self.block > 1:
+                    base = f"mean{self.block} {s}[{j}]"
+                out.append(base if self.form == "raw" else f"d{j} {s}" +
+                           (f"/{self.block}" if self.block > 1 else ""))
+        return out
+
+    def label(self) -> str:
+        """Short text such as ``raw3`` or ``diff3x8`` for tables."""
+        if self.form == "laguerre":
+            return f"lag{self.window}@{self.pole:g}"
+        return f"{self.form}{self.window}" + (f"x{self.block}" if self.block > 1 else "")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain form kept in the model file."""
+        return {"window": self.window, "form": self.form, "block": self.block,
+                "pole": self.pole, "signals": list(SIGNALS)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str) -> InputDesign:
+        """Rebuild from a model file's ``inputs`` section."""
+        if not isinstance(data, Mapping):
+            raise ModelFileError(f"{where}: 'inputs' must be a mapping")
+        sig = data.get("signals", list(SIGNALS))
+        if list(sig) != list(SIGNALS):
+            raise ModelFileError(f"{where}: inputs.signals = {sig!r}: expected "
+                                 f"{list(SIGNALS)}")
+        try:
+            return cls(int(data["window"]), str(data.get("form", "raw")),
+                       int(data.get("block", 1)), float(data.get("pole", 0.0)))
+        except KeyError as exc:
+            raise ModelFileError(f"{where}: inputs lacks {exc.args[0]!r}") from None
+        except (TypeError, ValueError):
+            raise ModelFileError(f"{where}: inputs.window and inputs.block must be "
+                                 "integers") from None
+        except ModelFileError as exc:
+            raise ModelFileError(f"{where}: {exc}") from None
+
+    def matrix(self) -> np.ndarray:
+        """F [n_inputs, 2 L]: inputs = F @ history, history = [w1 oldest..newest, me ...]."""
+        if self.form == "laguerre":
+            raise ValueError("a Laguerre design has no finite window matrix")
+        n, b, L = self.window, self.block, self.history
+        # Rows of A pick the block means, newest block first, from a chronological window.
+        A = np.zeros((n, L))
+        for j in range(n):
+            end = L - j * b  # exclusive end index of block j in the chronological window
+            A[j, end - b:end] = 1.0 / b
+        if self.form == "diff":
+            # Row j: j-th backward difference, sum_i (-1)^i C(j, i) x[k - i].
+            D = np.zeros((n, n))
+            for j in range(n):
+                c = 1.0
+                for i in range(j + 1):
+                    D[j, i] = c * (-1) ** i
+                    c = c * (j - i) / (i + 1)
+            A = D @ A
+        F = np.zeros((2 * n, 2 * L))
+        F[:n, :L] = A
+        F[n:, L:] = A
+        return F
+
+
+    def laguerre(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A [n, n], B [n]) of one signal's Laguerre state l(k) = A l(k-1) + B x(k)."""
+        n, a = self.window, self.pole
+        c = np.sqrt(1.0 - a * a)
+        A = np.zeros((n, n))
+        B = np.zeros(n)
+        # l_0(k) = a l_0(k-1) + c x(k); l_j(k) = a l_j(k-1) + l_(j-1)(k-1) - a l_(j-1)(k)
+        B[0] = c
+        A[0, 0] = a
+        for j in range(1, n):
+            A[j] = -a * A[j - 1]
+            A[j, j] += a
+            A[j, j - 1] += 1.0
+            B[j] = -a * B[j - 1]
+        return A, B
+
+    def features(self, w1: np.ndarray, me: np.ndarray) -> np.ndarray:
+        """Input rows X [N, n_inputs] of a whole run, exactly as ``InputStream`` makes them."""
+        if self.form != "laguerre":
+            return history_matrix(w1, me, self.history) @ self.matrix().T
+        stream = InputStream(self)
+        X = np.empty((len(w1), self.n_inputs))
+        for k in range(len(w1)):
+            X[k] = stream.push(float(w1[k]), float(me[k]))
+        return X
+
+
+class InputStream:
+    """The input vector sample by sample, for the estimator node (numpy, no allocation)."""
+
+    def __init__(self, design: InputDesign) -> None:
+        """Prepare the history buffer or the Laguerre state of ``design``."""
+        self.design = design
+        self._lag = design.form == "laguerre"
+        n = design.window
+        if self._lag:
+            A, B = design.laguerre()
+            # Both signals at once: state s = [l(w1), l(me)], s(k) = As s(k-1) + Bs u(k).
+            self._A = np.zeros((2 * n, 2 * n))
+            self._A[:n, :n] = A
+            self._A[n:, n:] = A
+            self._B = np.zeros((2 * n, 2))
+            self._B[:n, 0] = B
+            self._B[n:, 1] = B
+            # Steady state of a constant input: what "held at sample 0" means here.
+            self._S0 = np.linalg.solve(np.eye(2 * n) - self._A, self._B)
+            self._s = np.zeros(2 * n)
+        else:
+            L = design.history
+            self._L = L
+            self._F = design.matrix()
+            # Doubled ring buffer: the last L samples are always one contiguous slice.
+            self._buf = np.zeros((2, 2 * L))
+        self._p = 0
+        self._fresh = True
+        self._u = np.zeros(2)
+
+    def reset(self) -> None:
+        """Forget the history: the next sample is sample 0."""
+        self._fresh = True
+
+    def push(self, w1: float, me: float) -> np.ndarray:
+        """Add sample k and return its input vector (a view: copy it to keep it)."""
+        if self._lag:
+            u = self._u
+            u[0] = w1
+            u[1] = me
+            if self._fresh:
+                self._fresh = False
+                self._s = self._S0 @ u
+            else:
+                self._s = self._A @ self._s + self._B @ u
+            return self._s
+        L = self._L
+        buf = self._buf
+        if self._fresh:
+            self._fresh = False
+            buf[0, :] = w1
+            buf[1, :] = me
+            self._p = 0
+        else:
+            p = self._p = (self._p + 1) % L
+            buf[0, p] = buf[0, p + L] = w1
+            buf[1, p] = buf[1, p + L] = me
+        p = self._p
+        # Oldest first: slots p+1 .. p+L hold samples k-L+1 .. k.
+        window = buf[:, p + 1:p + L + 1].ravel()
+        return self._F @ window
+
+
+def history_matrix(w1: np.ndarray, me: np.ndarray, L: int) -> np.ndarray:
+    """Rows k: [w1(k-L+1..k), me(k-L+1..k)], samples before the run held at sample 0."""
+    w1 = np.asarray(w1, dtype=float)
+    me = np.asarray(me, dtype=float)
+    n = w1.size
+    # Index k - L + 1 + i, clipped at 0: the estimator starts its history full of sample 0.
+    idx = np.arange(n)[:, None] - (L - 1) + np.arange(L)[None, :]
+    idx = np.maximum(idx, 0)
+    return np.concatenate([w1[idx], me[idx]], axis=1)

@@ -1,0 +1,130 @@
+"""Levenberg-Marquardt training as MATLAB's trainlm, with restarts and validation selection.
+
+Each epoch solves (J'J + mu I) dtheta = J'e for the unmasked weights, tries larger mu
+until the sum of squared errors drops (mu *= mu_inc) and relaxes mu after a success
+(mu *= mu_dec). A run keeps the weights with the lowest validation error it met.
+Restarts draw new Nguyen-Widrow weights from seed + restart; the best on validation wins.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from twomass_common.config import param
+from twomass_estimators.neural.nets import NetSpec
+
+__all__ = ["LMConfig", "LMResult", "fit", "train_restarts"]
+
+
+@dataclass(frozen=True)
+class LMConfig:
+    """Settings of the optimiser (defaults as trainlm where it has one)."""
+
+    epochs: int = param(400, "most LM epochs per restart", lo=1)
+    mu: float = param(1e-3, "initial damping mu", lo=0.0, lo_open=True)
+    mu_dec: float = param(0.1, "mu factor after a successful step", lo=0.0, lo_open=True)
+    mu_inc: float = param(10.0, "mu factor after a failed step", lo=1.0, lo_open=True)
+    mu_max: float = param(1e10, "stop when mu exceeds this", lo=0.0, lo_open=True)
+    min_grad: float = param(1e-12, "stop when the gradient norm falls below this", lo=0.0)
+    rel_tol: float = param(1e-7, "stop when 20 epochs lowered the error by less than this "
+                           "fraction", lo=0.0)
+    max_fail: int = param(40, "stop after this many epochs without a better validation "
+                          "error (trainlm: 6)", lo=1)
+    restarts: int = param(6, "independent initialisations", lo=1)
+    seed: int = param(0, "seed of the initial weights", lo=0)
+
+
+@dataclass
+class LMResult:
+    """A trained weight vector and how training went."""
+
+    theta: np.ndarray
+    train_mse: float  # normalised units
+    val_mse: float
+    epochs: int
+    restart: int = 0
+    log: list[float] = field(default_factory=list)
+
+
+def _sse(spec: NetSpec, theta: torch.Tensor, X: torch.Tensor, y: torch.Tensor) -> float:
+    r = y - spec.forward(theta, X)
+    return float(r @ r)
+
+
+def fit(spec: NetSpec, theta0: np.ndarray, mask: np.ndarray, X: np.ndarray, y: np.ndarray,
+        Xv: np.ndarray, yv: np.ndarray, cfg: LMConfig) -> LMResult:
+    """Train from ``theta0``; masked weights stay 0; returns the best-validation weights."""
+    Xt = torch.from_numpy(np.ascontiguousarray(X, dtype=np.float64))
+    yt = torch.from_numpy(np.ascontiguousarray(y, dtype=np.float64))
+    Xvt = torch.from_numpy(np.ascontiguousarray(Xv, dtype=np.float64))
+    yvt = torch.from_numpy(np.ascontiguousarray(yv, dtype=np.float64))
+    m = torch.from_numpy(np.asarray(mask, dtype=bool))
+    act = torch.nonzero(m).ravel()
+    theta = torch.from_numpy(np.asarray(theta0, dtype=np.float64) * np.asarray(mask, float))
+    n, nv = max(len(yt), 1), max(len(yvt), 1)
+    mu = cfg.mu
+    eye = torch.eye(len(act), dtype=torch.float64)
+    yhat, J = spec.jacobian(theta, Xt)
+    e = yt - yhat
+    E = float(e @ e)
+    best = (_sse(spec, theta, Xvt, yvt), theta.clone(), E)
+    fails, log, epochs = 0, [E / n], 0
+    for epoch in range(1, cfg.epochs + 1):
+        epochs = epoch
+        Ja = J[act] if len(act) < J.shape[0] else J  # [P_active, N]
+        A = Ja @ Ja.T
+        g = Ja @ e
+        if float(torch.linalg.vector_norm(g)) < cfg.min_grad:
+            break
+        stepped = False
+        while mu <= cfg.mu_max:
+            L, info = torch.linalg.cholesky_ex(A + mu * eye)
+            if int(info) == 0:
+                dp = torch.cholesky_solve(g[:, None], L)[:, 0]
+                trial = theta.clone()
+                trial[act] += dp
+                e_new = yt - spec.forward(trial, Xt)
+                E_new = float(e_new @ e_new)
+                if np.isfinite(E_new) and E_new < E:
+                    theta, e, E = trial, e_new, E_new
+                    J = spec.jacobian(theta, Xt)[1]
+                    mu = max(mu * cfg.mu_dec, 1e-20)
+                    stepped = True
+                    break
+            mu *= cfg.mu_inc
+        if not stepped:
+            break
+        log.append(E / n)
+        Ev = _sse(spec, theta, Xvt, yvt)
+        if Ev < best[0]:
+            best, fails = (Ev, theta.clone(), E), 0
+        else:
+            fails += 1
+            if fails >= cfg.max_fail:
+                break
+        if len(log) > 20 and log[-21] - log[-1] < cfg.rel_tol * log[-21]:
+            break
+    return LMResult(best[1].numpy().copy(), best[2] / n, best[0] / nv, epochs, 0, log)
+
+
+def train_restarts(spec: NetSpec, mask: np.ndarray, X: np.ndarray, y: np.ndarray,
+                   Xv: np.ndarray, yv: np.ndarray, cfg: LMConfig, *,
+                   init: Callable[[np.random.Generator], np.ndarray] | None = None,
+                   progress: Callable[[int, LMResult], None] | None = None) -> LMResult:
+    """Train ``cfg.restarts`` times from seeded initial weights; keep the best validation."""
+    best: LMResult | None = None
+    for r in range(cfg.restarts):
+        rng = np.random.default_rng([cfg.seed, r])
+        theta0 = (init or spec.init)(rng)
+        res = fit(spec, theta0, mask, X, y, Xv, yv, cfg)
+        res.restart = r
+        if progress is not None:
+            progress(r, res)
+        if best is None or res.val_mse < best.val_mse:
+            best = res
+    assert best is not None
+    return best

@@ -1,0 +1,179 @@
+"""Model files: one JSON file per network (or linear baseline) and target. Numpy only.
+
+A model file carries everything needed to rebuild the estimator and to know where it
+came from: architecture, input design, normalisation, weights, mask, the bags and
+settings it was trained on, its metrics and (after pruning) the pruning log. Loading
+checks every field; anything wrong is one ``ModelFileError`` line naming the file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from twomass_common.errors import ModelFileError
+from twomass_estimators.neural.arch import Arch
+from twomass_estimators.neural.features import InputDesign
+from twomass_estimators.neural.norm import TARGETS, Normalisation
+
+__all__ = ["FORMAT", "VERSION", "NeuralModel", "load", "save"]
+
+FORMAT = "twomass-estimator-model"
+VERSION = 1
+_REQUIRED = ("format", "version", "target", "arch", "inputs", "normalisation", "weights",
+             "mask", "connections", "training", "metrics")
+
+
+@dataclass
+class NeuralModel:
+    """A trained estimator of one target: what a model file holds, in memory."""
+
+    target: str
+    arch: Arch
+    design: InputDesign
+    norm: Normalisation
+    theta: np.ndarray  # normalised-space weights, layout of ``arch``
+    mask: np.ndarray  # bool, True = connection present
+    training: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    history: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def connections(self) -> int:
+        """Nonzero weights and biases (the paper's neural connections)."""
+        return int(np.count_nonzero(self.theta * self.mask))
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """Estimates [p.u.] for raw input rows X [N, d] (``design`` features)."""
+        Xn = (X - self.norm.x_offset) / self.norm.x_scale
+        return (self.arch.predict(self.theta * self.mask, Xn) * self.norm.y_scale
+                + self.norm.y_offset)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document."""
+        th = self.arch.split(self.theta * self.mask)
+        mk = self.arch.split(self.mask.astype(float))
+        return {
+            "format": FORMAT, "version": VERSION, "target": self.target,
+            "arch": {"kind": self.arch.arch, "inputs": self.arch.d,
+                     "hidden": self.arch.h, "activation": "tanh", "output": "linear"},
+            "inputs": {**self.design.to_dict(), "names": self.design.names()},
+            "normalisation": self.norm.to_dict(),
+            "weights": {k: v.tolist() for k, v in th.items()},
+            "mask": {k: v.astype(int).tolist() for k, v in mk.items()},
+            "connections": self.connections,
+            "training": self.training, "metrics": self.metrics, "history": self.history,
+        }
+
+
+def save(model: NeuralModel, path: str | Path) -> None:
+    """Write ``model`` as JSON (parent folders are created)."""
+    p = Path(path)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(model.to_dict(), indent=1) + "\n")
+    except OSError as exc:
+        raise ModelFileError(f"model file '{p}': cannot write ({exc.strerror})") from None
+
+
+def _array(doc: dict[str, Any], section: str, name: str, shape: tuple[int, ...],
+           where: str) -> np.ndarray:
+    sec = doc[section]
+    if not isinstance(sec, dict) or name not in sec:
+        raise ModelFileError(f"{where}: {section} lacks {name!r}")
+    try:
+        a = np.asarray(sec[name], dtype=float)
+    except (TypeError, ValueError):
+        raise ModelFileError(f"{where}: {section}.{name} must be numbers") from None
+    if a.size == 0 and int(np.prod(shape)) == 0:
+        return a.reshape(shape)
+    if a.shape != shape:
+        raise ModelFileError(f"{where}: {section}.{name} has shape {list(a.shape)}, "
+                             f"expected {list(shape)} for this architecture")
+    if not np.all(np.isfinite(a)):
+        raise ModelFileError(f"{where}: {section}.{name} holds NaN or infinite values")
+    return a
+
+
+def from_dict(doc: Any, where: str, *, target: str | None = None) -> NeuralModel:
+    """Rebuild and check a model from its JSON document."""
+    if not isinstance(doc, dict):
+        raise ModelFileError(f"{where}: expected a JSON object")
+    missing = [k for k in _REQUIRED if k not in doc]
+    if missing:
+        raise ModelFileError(f"{where}: missing field {missing[0]!r} (a model file has: "
+                             f"{', '.join(_REQUIRED)})")
+    if doc["format"] != FORMAT:
+        raise ModelFileError(f"{where}: format {doc['format']!r}, expected {FORMAT!r}")
+    if doc["version"] != VERSION:
+        raise ModelFileError(f"{where}: version {doc['version']!r}, expected {VERSION}")
+    if doc["target"] not in TARGETS:
+        raise ModelFileError(f"{where}: target {doc['target']!r}, expected one of "
+                             f"{', '.join(TARGETS)}")
+    if target is not None and doc["target"] != target:
+        raise ModelFileError(f"{where}: this is a model of {doc['target']}, expected a "
+                             f"model of {target}")
+    a = doc["arch"]
+    if not isinstance(a, dict) or not {"kind", "inputs", "hidden"} <= set(a):
+        raise ModelFileError(f"{where}: arch must have kind, inputs and hidden")
+    try:
+        arch = Arch(str(a["kind"]), int(a["inputs"]), int(a["hidden"]))
+    except (TypeError, ValueError):
+        raise ModelFileError(f"{where}: arch.inputs and arch.hidden must be integers") \
+            from None
+    except ModelFileError as exc:
+        raise ModelFileError(f"{where}: {exc}") from None
+    if a.get("activation", "tanh") != "tanh" or a.get("output", "linear") != "linear":
+        raise ModelFileError(f"{where}: expected tanh hidden units and a linear output")
+    design = InputDesign.from_dict(doc["inputs"], where)
+    if design.n_inputs != arch.d:
+        raise ModelFileError(f"{where}: the input design gives {design.n_inputs} inputs "
+                             f"but arch.inputs = {arch.d}")
+    n = doc["normalisation"]
+    if not isinstance(n, dict):
+        raise ModelFileError(f"{where}: normalisation must be a mapping")
+    for k in ("y_offset", "y_scale"):
+        if not isinstance(n.get(k), (int, float)) or not math.isfinite(n[k]):
+            raise ModelFileError(f"{where}: normalisation.{k} must be a finite number")
+    x_scale = _array(doc, "normalisation", "x_scale", (arch.d,), where)
+    if np.any(x_scale <= 0) or n["y_scale"] <= 0:
+        raise ModelFileError(f"{where}: normalisation scales must be > 0")
+    norm = Normalisation(_array(doc, "normalisation", "x_offset", (arch.d,), where),
+                         x_scale, float(n["y_offset"]), float(n["y_scale"]))
+    shapes = arch.shapes()
+    theta = arch.join({k: _array(doc, "weights", k, s, where) for k, s in shapes.items()})
+    mask_f = arch.join({k: _array(doc, "mask", k, s, where) for k, s in shapes.items()})
+    if not np.all((mask_f == 0) | (mask_f == 1)):
+        raise ModelFileError(f"{where}: mask entries must be 0 or 1")
+    mask = mask_f.astype(bool)
+    if np.any(theta[~mask] != 0):
+        raise ModelFileError(f"{where}: a masked (pruned) weight is not zero")
+    model = NeuralModel(str(doc["target"]), arch, design, norm, theta, mask,
+                        dict(doc["training"] or {}), dict(doc["metrics"] or {}),
+                        list(doc.get("history") or []))
+    if model.connections != doc["connections"]:
+        raise ModelFileError(f"{where}: connections = {doc['connections']!r} but the "
+                             f"weights hold {model.connections} nonzero values")
+    return model
+
+
+def load(path: str | Path, *, target: str | None = None) -> NeuralModel:
+    """Read and check a model file; ``target`` (w2 or ms) must match when given."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise ModelFileError(f"model file '{p}' does not exist") from None
+    except OSError as exc:
+        raise ModelFileError(f"model file '{p}': cannot read ({exc.strerror})") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ModelFileError(f"model file '{p}' is not valid JSON (line {exc.lineno}: "
+                             f"{exc.msg})") from None
+    return from_dict(doc, f"model file '{p}'", target=target)

@@ -1,0 +1,70 @@
+"""Registers nn_ff, nn_cf, nn_ff_opt and linear; each loads one model file per target.
+
+``preset`` picks the shipped set trained on that measurement preset (``ideal`` uses
+``clean``'s: the same ideal sensors); ``model`` overrides it with a folder holding
+``<name>_w2.json`` and ``<name>_ms.json``, or with ``W2FILE,MSFILE``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from twomass_common.errors import ModelFileError
+from twomass_estimators import registry
+from twomass_estimators.base import Estimator
+from twomass_estimators.neural import modelfile
+from twomass_estimators.neural.infer import NeuralEstimator
+from twomass_estimators.neural.linear import LinearEstimator
+
+__all__ = ["MODELS_DIR", "NAMES", "PRESET_SETS", "create", "model_paths"]
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+NAMES = ("nn_ff", "nn_cf", "nn_ff_opt", "linear")
+# Measurement preset of a run -> shipped model set trained on those measurements.
+PRESET_SETS = {"rig": "rig", "clean": "clean", "ideal": "clean"}
+
+
+def model_paths(name: str, *, preset: str = "rig", model: str | None = None) -> tuple[Path,
+                                                                                      Path]:
+    """The w2 and ms model files ``name`` loads for ``preset`` (or from ``model``)."""
+    if model:
+        if "," in model:
+            a, _, b = model.partition(",")
+            return Path(a.strip()), Path(b.strip())
+        folder = Path(model)
+        if not folder.is_dir():
+            raise ModelFileError(f"model {model!r} for {name}: expected a folder with "
+                                 f"{name}_w2.json and {name}_ms.json, or W2FILE,MSFILE")
+    else:
+        if preset not in PRESET_SETS:
+            raise ModelFileError(f"no shipped {name} models for preset {preset!r} "
+                                 f"(expected one of: {', '.join(PRESET_SETS)})")
+        folder = MODELS_DIR / PRESET_SETS[preset]
+    return folder / f"{name}_w2.json", folder / f"{name}_ms.json"
+
+
+def create(name: str, *, preset: str = "rig", model: str | None = None,
+           **options: object) -> Estimator:
+    """Load the two model files of ``name`` and build its estimator."""
+    if options:
+        raise ModelFileError(f"{name}: unknown option {sorted(options)[0]!r}")
+    p_w2, p_ms = model_paths(name, preset=preset, model=model)
+    w2 = modelfile.load(p_w2, target="w2")
+    ms = modelfile.load(p_ms, target="ms")
+    linear = name == "linear"
+    for m, p in ((w2, p_w2), (ms, p_ms)):
+        if (m.arch.arch == "linear") != linear:
+            raise ModelFileError(f"model file '{p}' is a {m.arch.arch} model, expected "
+                                 f"{'a linear' if linear else 'a network'} model for {name}")
+    cls = LinearEstimator if linear else NeuralEstimator
+    return cls(name, w2, ms)
+
+
+def _factory(name: str) -> registry.Factory:
+    def make(*, preset: str = "rig", model: str | None = None, **options: object) -> Estimator:
+        return create(name, preset=preset, model=model, **options)
+    return make
+
+
+for _name in NAMES:
+    registry.register(_name, _factory(_name))

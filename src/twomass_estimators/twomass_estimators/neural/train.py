@@ -1,0 +1,127 @@
+"""Train one network (or the linear baseline) for one target from run bags.
+
+The optimum a small network can reach: Levenberg-Marquardt from several seeded
+Nguyen-Widrow starts, the best on validation data kept (``lm``). The result is a
+``NeuralModel`` that carries its bags, settings and metrics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from twomass_common.config import param, to_dict, validate
+from twomass_common.errors import ConfigError
+from twomass_estimators.evaluation.metrics import eq12
+from twomass_estimators.neural.arch import ARCHS
+from twomass_estimators.neural.dataset import Dataset, RunArrays, make_dataset
+from twomass_estimators.neural.features import FORMS, InputDesign
+from twomass_estimators.neural.lm import LMConfig, LMResult, train_restarts
+from twomass_estimators.neural.modelfile import NeuralModel
+from twomass_estimators.neural.nets import NetSpec
+from twomass_estimators.neural.norm import TARGETS, Normalisation
+
+__all__ = ["TrainConfig", "eq12", "evaluate_rows", "fit_linear", "train"]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """What to train and how; every field is recorded in the model file."""
+
+    arch: str = param("ff", "ff (feedforwardnet), cf (cascadeforwardnet) or linear")
+    target: str = param("w2", "estimated variable: w2 (load speed) or ms (shaft torque)")
+    hidden: int = param(8, "hidden tanh units (eq. 11: 8)", lo=1, hi=64)
+    window: int = param(3, "samples (or Laguerre filters) per signal (eq. 10: 3)", lo=1,
+                        hi=64)
+    form: str = param("diff", "input form: raw samples, their differences (same "
+                      "information) or laguerre filters")
+    block: int = param(1, "samples per block mean (1: single samples)", lo=1, hi=64)
+    pole: float = param(0.0, "Laguerre pole a (laguerre form only)", lo=0.0, hi=1.0)
+    val_fraction: float = param(0.2, "share of 500-sample blocks held out for validation "
+                                "when no validation bag is given", lo=0.0, hi=1.0)
+    seed: int = param(0, "seed of the split and the initial weights", lo=0)
+    lin_init: bool = param(True, "start half of the restarts from the least-squares "
+                           "linear map")
+    lm: LMConfig = dataclasses.field(default_factory=LMConfig)
+
+    def design(self) -> InputDesign:
+        """The input design these settings describe."""
+        return InputDesign(self.window, self.form, self.block, self.pole)
+
+    def check(self) -> None:
+        """One ConfigError line for a setting out of range."""
+        validate(self, "train")
+        validate(self.lm, "train.lm")
+        if self.arch not in ARCHS:
+            raise ConfigError(f"--arch {self.arch!r}: expected one of {', '.join(ARCHS)}")
+        if self.target not in TARGETS:
+            raise ConfigError(f"--target {self.target!r}: expected one of "
+                              f"{', '.join(TARGETS)}")
+        if self.form not in FORMS:
+            raise ConfigError(f"--form {self.form!r}: expected one of {', '.join(FORMS)}")
+
+
+def evaluate_rows(model: NeuralModel, ds: Dataset) -> dict[str, dict[str, float]]:
+    """Eq. 12 on the training and the validation rows of ``ds``."""
+    y_hat = model.predict(ds.X)
+    return {"train": eq12(ds.y[ds.train], y_hat[ds.train]),
+            "val": eq12(ds.y[ds.val], y_hat[ds.val])}
+
+
+def fit_linear(X: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least-squares weights of the linear model (theta layout of ``Arch('linear')``)."""
+    A = np.c_[np.ones(len(y)), X]
+    c, *_ = np.linalg.lstsq(A, y, rcond=None)
+    return np.asarray(c, dtype=float)
+
+
+def _record(cfg: TrainConfig, ds: Dataset) -> dict[str, Any]:
+    return {"bags": ds.bags, "val_bags": ds.val_bags, "settings": to_dict(cfg),
+            "samples": {"train": int(ds.train.sum()), "val": int(ds.val.sum())}}
+
+
+def train(runs: Sequence[RunArrays], cfg: TrainConfig, *, val_runs: Sequence[RunArrays] = (),
+          progress: Callable[[int, LMResult], None] | None = None) -> NeuralModel:
+    """Train the network of ``cfg`` on ``runs``; validation from ``val_runs`` or a split."""
+    cfg.check()
+    ds = make_dataset(runs, cfg.design(), cfg.target, val_runs=val_runs,
+                      val_fraction=cfg.val_fraction, seed=cfg.seed)
+    norm = Normalisation.fit(ds.X[ds.train], ds.y[ds.train])
+    Xn = (ds.X - norm.x_offset) / norm.x_scale
+    yn = (ds.y - norm.y_offset) / norm.y_scale
+    spec = NetSpec(cfg.arch, ds.design.n_inputs, cfg.hidden)
+    t0 = time.perf_counter()
+    info: dict[str, Any] = {}
+    if cfg.arch == "linear":
+        theta = fit_linear(Xn[ds.train], yn[ds.train])
+    else:
+        torch.manual_seed(cfg.seed)
+        lin = fit_linear(Xn[ds.train], yn[ds.train])
+        n_lin = cfg.lm.restarts // 2 if cfg.lin_init else 0
+
+        def init(rng: np.random.Generator) -> np.ndarray:
+            # The first half of the restarts start from the linear optimum, the rest
+            # from Nguyen-Widrow alone; validation decides between them.
+            k = int(rng.integers(1 << 30))
+            counter[0] += 1
+            if counter[0] <= n_lin:
+                return spec.init_linear(np.random.default_rng(k), lin)
+            return spec.init(np.random.default_rng(k))
+
+        counter = [0]
+        res = train_restarts(spec, np.ones(spec.size, bool), Xn[ds.train], yn[ds.train],
+                             Xn[ds.val], yn[ds.val], cfg.lm, init=init, progress=progress)
+        theta = res.theta
+        info = {"restart": res.restart, "epochs": res.epochs, "train_mse": res.train_mse,
+                "val_mse": res.val_mse}
+    model = NeuralModel(cfg.target, spec, ds.design, norm, theta, np.ones(spec.size, bool))
+    model.training = {**_record(cfg, ds), "seconds": round(time.perf_counter() - t0, 2),
+                      "lm": info}
+    model.metrics = evaluate_rows(model, ds)
+    return model
