@@ -1,0 +1,271 @@
+"""Graph descriptions: which node processes a launch starts, with which parameters.
+
+A graph file (``ros_ws/graphs/*.yaml``, format in docs/graph.md) names each node, its
+executable and role; the launcher gives each role the parameters of the run (scenario,
+preset, plant and controller values, mode, ...) and then the file's own ``parameters``
+on top. Roles also say which topics a node must have published and subscribed before
+the first sample, which is how the launcher knows the graph is connected.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from twomass_bringup.settings import RunConfig
+from twomass_common import topics
+from twomass_common.config import load_yaml_mapping, to_dict
+from twomass_common.errors import ConfigError
+
+__all__ = ["ROLES", "GraphSpec", "NodeLaunch", "NodeSpec", "find_graph", "load_graph",
+           "plan", "recorded_topics"]
+
+ROLES = ("plant", "reference", "controller", "estimator", "recorder", "other")
+MODES = ("lockstep", "realtime")
+_NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_NODE_KEYS = {"executable", "role", "parameters", "remap", "namespace", "args"}
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One entry of a graph file."""
+
+    name: str  # may hold {estimator} for the estimator role
+    executable: str
+    role: str
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+    remap: Mapping[str, str] = field(default_factory=dict)
+    namespace: str = ""
+    args: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class GraphSpec:
+    """A whole graph file."""
+
+    name: str
+    path: Path
+    namespace: str
+    nodes: tuple[NodeSpec, ...]
+
+
+@dataclass
+class NodeLaunch:
+    """One process to start: its command line, parameters and what it must connect."""
+
+    name: str
+    namespace: str
+    role: str
+    executable: str
+    parameters: dict[str, Any]
+    remap: dict[str, str]
+    args: tuple[str, ...]
+    publishes: list[str]
+    subscribes: list[str]
+
+    @property
+    def fqn(self) -> str:
+        """Fully qualified node name, e.g. /plant."""
+        ns = self.namespace.rstrip("/")
+        return f"{ns}/{self.name}" if ns else f"/{self.name}"
+
+    def argv(self, params_file: Path, bin_dir: Path) -> list[str]:
+        """Command line: executable --ros-args -r __node:=.. --params-file .. -r a:=b."""
+        exe = self.executable
+        if os.sep not in exe and (bin_dir / exe).exists():
+            exe = str(bin_dir / exe)
+        out = [exe, *self.args, "--ros-args", "-r", f"__node:={self.name}"]
+        if self.namespace not in ("", "/"):
+            out += ["-r", f"__ns:={self.namespace}"]
+        out += ["--params-file", str(params_file)]
+        for a, b in self.remap.items():
+            out += ["-r", f"{a}:={b}"]
+        return out
+
+
+def graphs_dir() -> Path:
+    """Where graph files are kept: $TWOMASS_WS/graphs, else the repository's ros_ws/graphs."""
+    ws = os.environ.get("TWOMASS_WS")
+    root = Path(ws) if ws else Path(__file__).resolve().parents[3] / "ros_ws"
+    return root / "graphs"
+
+
+def find_graph(name_or_path: str) -> Path:
+    """A graph file by path, or by name in the graphs folder (``default``)."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        return p
+    cand = graphs_dir() / f"{name_or_path}.yaml"
+    if cand.exists():
+        return cand
+    have = sorted(q.stem for q in graphs_dir().glob("*.yaml"))
+    raise ConfigError(f"unknown graph {name_or_path!r} (expected a YAML file or one of: "
+                      f"{', '.join(have) or 'none'} in {graphs_dir()})")
+
+
+def _role_of(executable: str) -> str:
+    stem = Path(executable).name.removeprefix("twomass-")
+    return stem if stem in ROLES else "other"
+
+
+def _str_map(value: Any, where: str) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where}: expected a mapping")
+    return {str(k): v for k, v in value.items()}
+
+
+def load_graph(name_or_path: str) -> GraphSpec:
+    """Read and check a graph file; anything wrong is one ConfigError line naming it."""
+    path = find_graph(name_or_path)
+    data = load_yaml_mapping(path, "graph file")
+    where = str(path)
+    extra = set(data) - {"name", "namespace", "nodes"}
+    if extra:
+        raise ConfigError(f"{where}: unknown key {sorted(extra)[0]!r} (expected: name, "
+                          "namespace, nodes)")
+    nodes_raw = data.get("nodes")
+    if not isinstance(nodes_raw, Mapping) or not nodes_raw:
+        raise ConfigError(f"{where}: 'nodes' must be a mapping of node name: {{executable: "
+                          "..., role: ...}}")
+    nodes: list[NodeSpec] = []
+    for name, body in nodes_raw.items():
+        w = f"{where}: node {name!r}"
+        body = body or {}
+        if not isinstance(body, Mapping):
+            raise ConfigError(f"{w}: expected a mapping with 'executable'")
+        bad = set(body) - _NODE_KEYS
+        if bad:
+            raise ConfigError(f"{w}: unknown key {sorted(bad)[0]!r} (expected: "
+                              f"{', '.join(sorted(_NODE_KEYS))})")
+        exe = body.get("executable")
+        if not isinstance(exe, str) or not exe:
+            raise ConfigError(f"{w}: missing 'executable' (e.g. twomass-plant)")
+        role = str(body.get("role", _role_of(exe)))
+        if role not in ROLES:
+            raise ConfigError(f"{w}: role {role!r} (expected one of: {', '.join(ROLES)})")
+        if not _NODE_NAME.match(str(name).replace("{estimator}", "x")):
+            raise ConfigError(f"{w}: a node name is letters, digits and _ (and may hold "
+                              "{estimator})")
+        args = body.get("args") or []
+        if not isinstance(args, list):
+            raise ConfigError(f"{w}: 'args' must be a list of strings")
+        nodes.append(NodeSpec(str(name), exe, role, _str_map(body.get("parameters"),
+                                                             f"{w}: parameters"),
+                              {str(k): str(v) for k, v in _str_map(body.get("remap"),
+                                                                   f"{w}: remap").items()},
+                              str(body.get("namespace", "")), tuple(str(a) for a in args)))
+    roles = [n.role for n in nodes]
+    for need in ("plant", "controller"):
+        if need not in roles:
+            raise ConfigError(f"{where}: the graph has no {need} node (role: {need})")
+    return GraphSpec(str(data.get("name", path.stem)), path, str(data.get("namespace", "")),
+                     tuple(nodes))
+
+
+def recorded_topics(cfg: RunConfig, mode: str) -> list[str]:
+    """The contract topics a run of ``cfg`` produces (what ``--record`` keeps)."""
+    out = [topics.RUN_INFO, topics.REFERENCE, topics.MEASUREMENT, topics.STATE,
+           topics.COMMAND, *(topics.estimate_topic(e) for e in cfg.estimators)]
+    out.append(topics.CLOCK if mode == "lockstep" else "/diagnostics")
+    return out
+
+
+def _scenario_param(name: str) -> str:
+    """A scenario file as an absolute path (nodes start in other folders), else the name."""
+    p = Path(name)
+    return str(p.resolve()) if (p.suffix in (".yaml", ".yml") or p.exists()) else name
+
+
+def _role_params(role: str, cfg: RunConfig, *, scenario: str, mode: str, rate: float,
+                 keep_running: bool, estimator: str, record: str | None,
+                 storage: str) -> dict[str, Any]:
+    """The parameters of the run that a node of ``role`` takes."""
+    Ts = cfg.plant.Ts
+    sim_time = {"use_sim_time": mode == "lockstep"}
+    if role == "plant":
+        return {"scenario": scenario, "preset": cfg.preset, "mode": mode, "rate": rate,
+                "keep_running": keep_running, **to_dict(cfg.plant)}
+    if role == "reference":
+        return {"scenario": scenario, "Ts": Ts, "mode": mode, **sim_time}
+    if role == "controller":
+        return {"scenario": scenario, "feedback": cfg.feedback, "mode": mode,
+                **to_dict(cfg.controller), **sim_time}
+    if role == "estimator":
+        return {"estimator": estimator, "model": cfg.models.get(estimator, ""),
+                "preset": cfg.preset, "Ts": Ts, "mode": mode, **sim_time}
+    if role == "recorder":
+        return {"output": str(Path(record).resolve()) if record else "",
+                "topics": recorded_topics(cfg, mode), "storage": storage, **sim_time}
+    return dict(sim_time)
+
+
+def _endpoints(role: str, cfg: RunConfig, mode: str, estimator: str,
+               remap: Mapping[str, str]) -> tuple[list[str], list[str]]:
+    """Topics a node of ``role`` publishes and subscribes once it is up."""
+    lock = mode == "lockstep"
+    pubs: list[str] = []
+    subs: list[str] = []
+    if role == "plant":
+        pubs = [topics.MEASUREMENT, topics.STATE] + ([topics.CLOCK] if lock else [])
+        subs = [topics.COMMAND]
+    elif role == "reference":
+        pubs = [topics.REFERENCE]
+        subs = [topics.CLOCK if lock else topics.MEASUREMENT]
+    elif role == "controller":
+        pubs = [topics.COMMAND]
+        subs = [topics.REFERENCE, topics.MEASUREMENT]
+        if cfg.feedback == "true":
+            subs.append(topics.STATE)
+        elif cfg.feedback != "none":
+            subs.append(topics.estimate_topic(cfg.feedback))
+    elif role == "estimator":
+        pubs = [topics.estimate_topic(estimator)]
+        subs = [topics.MEASUREMENT]
+    elif role == "recorder":
+        subs = recorded_topics(cfg, mode)
+    return [remap.get(t, t) for t in pubs], [remap.get(t, t) for t in subs]
+
+
+def plan(graph: GraphSpec, cfg: RunConfig, *, scenario: str, mode: str = "lockstep",
+         rate: float = 0.0, keep_running: bool = False, record: str | None = None,
+         storage: str = "mcap") -> list[NodeLaunch]:
+    """The processes of one run: every node of the graph, estimators once per estimator.
+
+    ``scenario`` is what the nodes load: a built-in name or a scenario file.
+    """
+    if mode not in MODES:
+        raise ConfigError(f"mode {mode!r} (expected one of: {', '.join(MODES)})")
+    scenario = _scenario_param(scenario)
+    out: list[NodeLaunch] = []
+    for spec in graph.nodes:
+        if spec.role == "recorder" and not record:
+            continue
+        instances = [""]
+        if spec.role == "estimator":
+            instances = list(cfg.estimators)
+        for est in instances:
+            name = spec.name
+            if est:
+                name = (name.replace("{estimator}", est) if "{estimator}" in name else
+                        (f"{name}_{est}" if len(instances) > 1 else name))
+            params = _role_params(spec.role, cfg, scenario=scenario, mode=mode, rate=rate,
+                                  keep_running=keep_running, estimator=est, record=record,
+                                  storage=storage)
+            params.update(spec.parameters)
+            pubs, subs = _endpoints(spec.role, cfg, mode, est, spec.remap)
+            out.append(NodeLaunch(name, spec.namespace or graph.namespace, spec.role,
+                                  spec.executable, params, dict(spec.remap), spec.args,
+                                  pubs, subs))
+    names = [n.fqn for n in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"{graph.path}: node name {dup[0]} is used twice")
+    if record and not any(n.role == "recorder" for n in out):
+        raise ConfigError(f"{graph.path}: --record needs a node with role recorder")
+    return out

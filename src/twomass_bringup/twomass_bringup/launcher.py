@@ -1,0 +1,337 @@
+"""The launcher: every node of a graph as its own process, one run from start to end.
+
+Sequence: start the processes; wait until every node is up and has published and
+subscribed what its role needs (so no first sample is lost); publish the run record
+latched on /twomass/run_info; set the plant's ``running`` parameter; watch the
+processes until the plant ends the run; stop the rest (the recorder last, so it keeps
+everything). A node that dies stops the run, and the result names it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+
+from twomass_bringup import graph as graphs
+from twomass_bringup.graph import NodeLaunch
+from twomass_bringup.settings import RunConfig
+from twomass_common import topics
+from twomass_common.errors import ConfigError
+from twomass_common.scenarios import BUILTIN
+
+__all__ = ["LaunchResult", "run_graph"]
+
+READY_TIMEOUT = 60.0  # s for every process to start and connect (imports, numba, DDS)
+STOP_TIMEOUT = 10.0  # s a node has to exit after SIGINT before it is killed
+SETTLE = 0.3  # s between "every endpoint visible" and the first sample: DDS matching
+
+
+@dataclass
+class LaunchResult:
+    """How a launched run ended."""
+
+    code: int  # 0: run complete (or stopped by Ctrl-C with keep_running); 1: it failed
+    samples: int  # samples of the scenario
+    wall: float  # s from the start of the run to the plant's end
+    message: str = ""
+    failed: str = ""  # fully qualified name of the node that died, "" if none
+    diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
+    logs: Path | None = None
+    pids: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def rtf(self) -> float:
+        """Real-time factor: simulated time over wall-clock time."""
+        return self.samples_time / self.wall if self.wall > 0 else 0.0
+
+    samples_time: float = 0.0  # s of simulated time
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the launcher goes away, however it ends (Linux)."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+@dataclass
+class _Proc:
+    spec: NodeLaunch
+    popen: subprocess.Popen[bytes]
+    log: Path
+
+    def tail(self, n: int = 3) -> str:
+        """The last ``n`` non-empty lines of the node's output."""
+        try:
+            lines = [ln for ln in self.log.read_text(errors="replace").splitlines()
+                     if ln.strip()]
+        except OSError:
+            return ""
+        return " | ".join(lines[-n:])
+
+
+def _exit_text(code: int) -> str:
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+def _scenario_for_nodes(cfg: RunConfig, scenario: str, run_dir: Path) -> str:
+    """A built-in name as is; anything else as the resolved scenario written to a file."""
+    if scenario in BUILTIN:
+        return scenario
+    path = run_dir / "scenario.yaml"
+    path.write_text(yaml.safe_dump(cfg.scenario.to_dict(), sort_keys=False))
+    return str(path)
+
+
+class _Graph:
+    """The running processes and the launcher's own node that watches them."""
+
+    def __init__(self, nodes: list[NodeLaunch], run_dir: Path, say: Callable[[str], None]):
+        self.nodes = nodes
+        self.run_dir = run_dir
+        self.say = say
+        self.procs: list[_Proc] = []
+        self.node: Any = None
+        self.executor: Any = None
+        self.diagnostics: dict[str, dict[str, str]] = {}
+
+    # -- processes --------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Start every node process (own session: the launcher decides the stop order)."""
+        bin_dir = Path(sys.executable).parent
+        for spec in self.nodes:
+            pfile = self.run_dir / f"{spec.name}.params.yaml"
+            pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": spec.parameters}},
+                                            sort_keys=False))
+            log = self.run_dir / f"{spec.name}.log"
+            argv = spec.argv(pfile, bin_dir)
+            fh: IO[bytes] = open(log, "wb")  # noqa: SIM115  (the child keeps it)
+            try:
+                popen = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
+                                         stdin=subprocess.DEVNULL, start_new_session=True,
+                                         preexec_fn=_die_with_parent)
+            except OSError as exc:
+                fh.close()
+                raise ConfigError(f"node {spec.fqn}: cannot start {argv[0]!r} "
+                                  f"({exc.strerror})") from None
+            fh.close()
+            self.procs.append(_Proc(spec, popen, log))
+            self.say(f"started {spec.fqn} ({Path(argv[0]).name}, pid {popen.pid})")
+
+    def dead(self, allow: str = "") -> _Proc | None:
+        """The first process that has exited (other than the one named ``allow``)."""
+        for p in self.procs:
+            if p.spec.fqn != allow and p.popen.poll() is not None:
+                return p
+        return None
+
+    def proc(self, role: str) -> _Proc:
+        """The (first) process of a role."""
+        return next(p for p in self.procs if p.spec.role == role)
+
+    def stop(self) -> list[str]:
+        """SIGINT every node still running, the recorder last; kill what does not exit."""
+        late: list[str] = []
+        groups = [[p for p in self.procs if p.spec.role != "recorder"],
+                  [p for p in self.procs if p.spec.role == "recorder"]]
+        for group in groups:
+            for p in group:
+                if p.popen.poll() is None:
+                    p.popen.send_signal(signal.SIGINT)
+            end = time.monotonic() + STOP_TIMEOUT
+            for p in group:
+                try:
+                    p.popen.wait(timeout=max(end - time.monotonic(), 0.1))
+                except subprocess.TimeoutExpired:
+                    p.popen.kill()
+                    p.popen.wait()
+                    late.append(p.spec.fqn)
+        return late
+
+    # -- the launcher's node ----------------------------------------------------------
+
+    def open_node(self, realtime: bool) -> None:
+        """The launcher's own node: graph queries, run_info, parameter client."""
+        import rclpy
+
+        from twomass_common.ros.executor import make_executor
+
+        if not rclpy.ok():
+            rclpy.init(args=[])
+        self.node = rclpy.create_node(f"twomass_launch_{os.getpid()}")
+        self.executor = make_executor()
+        self.executor.add_node(self.node)
+        if realtime:
+            from diagnostic_msgs.msg import DiagnosticArray
+
+            from twomass_common.ros.qos import DIAGNOSTICS_QOS
+
+            self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag,
+                                          DIAGNOSTICS_QOS)
+
+    def close_node(self) -> None:
+        """Destroy the launcher's node and shut rclpy down."""
+        import rclpy
+
+        if self.node is not None:
+            with contextlib.suppress(Exception):
+                self.node.destroy_node()
+        rclpy.try_shutdown()
+
+    def _on_diag(self, msg: Any) -> None:
+        for st in msg.status:
+            self.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
+
+    def spin(self, seconds: float) -> None:
+        """Serve the launcher's node for ``seconds``."""
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(left, 0.1))
+
+    def missing(self) -> list[str]:
+        """What is not up yet: nodes, or a node's publications and subscriptions."""
+        have = {(ns.rstrip("/") + "/" + n) if ns not in ("", "/") else "/" + n
+                for n, ns in self.node.get_node_names_and_namespaces()}
+        out: list[str] = []
+        for spec in self.nodes:
+            if spec.fqn not in have:
+                out.append(f"{spec.fqn} (not up)")
+                continue
+            ns = spec.namespace if spec.namespace not in ("",) else "/"
+            try:
+                pubs = {t for t, _ in self.node.get_publisher_names_and_types_by_node(
+                    spec.name, ns)}
+                subs = {t for t, _ in self.node.get_subscriber_names_and_types_by_node(
+                    spec.name, ns)}
+            except Exception:
+                out.append(f"{spec.fqn} (not up)")
+                continue
+            need = [f"publishes {t}" for t in spec.publishes if t not in pubs]
+            need += [f"subscribes {t}" for t in spec.subscribes if t not in subs]
+            if need:
+                out.append(f"{spec.fqn} ({', '.join(need)})")
+        return out
+
+
+def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
+              mode: str = "lockstep", rate: float = 0.0, record: str | None = None,
+              keep_running: bool = False, storage: str = "mcap",
+              ready_timeout: float = READY_TIMEOUT,
+              say: Callable[[str], None] | None = None) -> LaunchResult:
+    """Launch the graph for one run of ``cfg`` and return how it ended.
+
+    ``scenario`` is the scenario as the user named it (a built-in name or a file);
+    ``say`` receives progress lines (default: print to stdout).
+    """
+    from rclpy.executors import ExternalShutdownException
+    from std_msgs.msg import String
+
+    from twomass_common.ros.paramclient import set_parameter
+    from twomass_common.ros.qos import LATCHED_QOS
+
+    out = say or (lambda s: print(f"twomass launch: {s}", flush=True))
+    spec = graphs.load_graph(graph)
+    if record is not None and Path(record).exists():
+        raise ConfigError(f"output bag '{record}' already exists (expected a new folder)")
+    from twomass_estimators import registry
+
+    known = registry.available()
+    for name in cfg.estimators:
+        if name not in known:
+            raise ConfigError(f"unknown estimator {name!r} (expected one of: "
+                              f"{', '.join(known) or 'none'})")
+    run_dir = Path(tempfile.mkdtemp(prefix="twomass-launch-"))
+    scen = _scenario_for_nodes(cfg, scenario, run_dir)
+    nodes = graphs.plan(spec, cfg, scenario=scen, mode=mode, rate=rate,
+                        keep_running=keep_running, record=record, storage=storage)
+    n = cfg.scenario.n_samples(cfg.plant.Ts)
+    res = LaunchResult(1, n, 0.0, logs=run_dir, samples_time=n * cfg.plant.Ts)
+    g = _Graph(nodes, run_dir, out)
+    plant_fqn = next(p.fqn for p in nodes if p.role == "plant")
+    t_start = 0.0
+    try:
+        g.open_node(mode == "realtime")
+        # Created first: a recorder subscribes to a topic once it sees its publisher.
+        pub = g.node.create_publisher(String, topics.RUN_INFO, LATCHED_QOS)
+        g.start()
+        res.pids = {p.spec.fqn: p.popen.pid for p in g.procs}
+        # 1. every node up and connected
+        end = time.monotonic() + ready_timeout
+        while missing := g.missing():
+            if (d := g.dead()) is not None:
+                return _died(res, g, d, "while starting")
+            if time.monotonic() > end:
+                res.message = (f"graph not connected within {ready_timeout:g} s; waiting "
+                               f"for: {'; '.join(missing)}")
+                return res
+            g.spin(0.1)
+        # 2. the run record, latched, seen by the recorder before the first sample
+        info = {**cfg.record(), "source": "launch", "samples": n, "mode": mode,
+                "graph": spec.name}
+        pub.publish(String(data=json.dumps(info, sort_keys=True)))
+        g.spin(SETTLE)
+        # 3. go
+        out(f"graph {spec.name} connected ({len(nodes)} nodes); running {cfg.scenario.name} "
+            f"({n} samples, {mode}{f', rate {rate:g}' if rate else ''})")
+        set_parameter(g.node, g.executor, plant_fqn, "running", "true")
+        t_start = time.perf_counter()
+        # 4. watch
+        while True:
+            d = g.dead()
+            if d is not None:
+                if d.spec.fqn == plant_fqn and d.popen.returncode == 0:
+                    res.wall = time.perf_counter() - t_start
+                    break
+                return _died(res, g, d, f"at {time.perf_counter() - t_start:.2f} s")
+            g.spin(0.05)
+        # Late messages (the last command, final diagnostics) still reach the recorder.
+        g.spin(1.2 if mode == "realtime" else 0.3)
+        res.code = 0
+        res.message = (f"run complete: {n} samples in {res.wall:.2f} s "
+                       f"({res.rtf:.2f}x real time)")
+        return res
+    except (KeyboardInterrupt, ExternalShutdownException):
+        res.wall = time.perf_counter() - t_start if t_start else 0.0
+        res.code = 0 if keep_running else 1
+        res.message = "stopped by the user"
+        return res
+    finally:
+        res.diagnostics = dict(g.diagnostics)
+        late = g.stop()
+        if late:
+            res.message += f" (killed after {STOP_TIMEOUT:g} s: {', '.join(late)})"
+        rec = [p for p in g.procs if p.spec.role == "recorder"]
+        if rec and rec[0].popen.returncode not in (0, None) and res.code == 0:
+            res.code = 1
+            res.failed = rec[0].spec.fqn
+            res.message = (f"recorder {rec[0].spec.fqn} ended with "
+                           f"{_exit_text(rec[0].popen.returncode)}: {rec[0].tail()}")
+        g.close_node()
+
+
+def _died(res: LaunchResult, g: _Graph, d: _Proc, when: str) -> LaunchResult:
+    """Fill ``res`` for a node that exited before the run was complete."""
+    res.code = 1
+    res.failed = d.spec.fqn
+    tail = d.tail()
+    res.message = (f"node {d.spec.fqn} died ({_exit_text(d.popen.returncode or 0)}) {when}; "
+                   f"stopped the others{': ' + tail if tail else ''}")
+    return res

@@ -1,0 +1,81 @@
+"""Spinning nodes: the events executor, always with a timeout, and a clean end on signals.
+
+``EventsExecutor.spin()`` and ``spin_once()`` without a timeout hang at 100 % CPU and
+ignore signals (shared/notes/platform.md), so everything here passes a timeout.
+SIGINT and SIGTERM shut the context down, which makes ``spin_once`` raise
+``ExternalShutdownException``; ``run_node`` turns that into a normal exit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+import rclpy
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+
+from twomass_common.errors import TwomassError
+
+__all__ = ["SpinningNode", "make_executor", "run_node", "spin_until"]
+
+# Longest a spin_once may block: how quickly a loop notices a flag set outside callbacks.
+IDLE_TIMEOUT = 0.1  # s
+
+
+class SpinningNode(Protocol):
+    """A node that runs its own loop on an executor and says how it ended."""
+
+    def spin(self, executor: Executor) -> int:
+        """Spin until the node's work is done; return the process exit code."""
+        ...
+
+    def destroy_node(self) -> None:
+        """Release the node's entities."""
+
+
+def make_executor() -> Executor:
+    """The fastest executor here: rclpy's events executor."""
+    return EventsExecutor()
+
+
+def spin_until(executor: Executor, done: Callable[[], bool], timeout: float) -> bool:
+    """Spin until ``done()`` is true or ``timeout`` s passed; returns ``done()``."""
+    end = time.monotonic() + timeout
+    while not done():
+        left = end - time.monotonic()
+        if left <= 0:
+            return done()
+        executor.spin_once(timeout_sec=min(left, IDLE_TIMEOUT))
+    return True
+
+
+def run_node(factory: Callable[[], SpinningNode], *, prog: str,
+             args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the node, spin it, shut down; returns the exit code.
+
+    Bad parameters are one line ``PROG: error: ...`` and exit code 2; SIGINT or
+    SIGTERM end the node normally (exit code 0).
+    """
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    node: SpinningNode | None = None
+    try:
+        try:
+            node = factory()
+        except TwomassError as exc:
+            print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
+            return 2
+        executor = make_executor()
+        executor.add_node(node)  # type: ignore[arg-type]
+        return node.spin(executor)
+    except (ExternalShutdownException, KeyboardInterrupt):
+        return 0
+    finally:
+        if node is not None:
+            with contextlib.suppress(Exception):
+                node.destroy_node()
+        rclpy.try_shutdown()
+

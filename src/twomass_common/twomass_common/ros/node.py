@@ -1,0 +1,152 @@
+"""Base of every sample node: lockstep or real-time stepping, diagnostics, exit code.
+
+Lockstep (default): a node reacts to the messages of sample k and nothing else; the
+plant alone decides when sample k+1 begins. Real-time: the node steps on its own
+wall-clock schedule every Ts with the newest data it has, and reports its period
+jitter and missed deadlines on /diagnostics once a second.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
+from sensor_msgs.msg import JointState
+
+from twomass_common.ros.executor import IDLE_TIMEOUT
+from twomass_common.ros.params import declare_value
+from twomass_common.ros.qos import DIAGNOSTICS_QOS, SAMPLE_QOS
+from twomass_common.ros.timing import PeriodMonitor, PeriodSummary
+
+__all__ = ["DIAGNOSTICS", "MODES", "SampleNode", "summary_values"]
+
+MODES = ("lockstep", "realtime")
+DIAGNOSTICS = "/diagnostics"
+DIAG_PERIOD = 1.0  # s of wall-clock time between two reports
+
+
+def summary_values(s: PeriodSummary, Ts: float) -> list[KeyValue]:
+    """The key/value pairs a node reports of its stepping (times in microseconds)."""
+    return [KeyValue(key=k, value=v) for k, v in (
+        ("Ts_us", f"{Ts * 1e6:.1f}"), ("ticks", str(s.ticks)), ("missed", str(s.missed)),
+        ("missed_share", f"{s.missed_share:.6f}"),
+        ("jitter_p50_us", f"{s.jitter_p50 * 1e6:.1f}"),
+        ("jitter_p99_us", f"{s.jitter_p99 * 1e6:.1f}"),
+        ("jitter_max_us", f"{s.jitter_max * 1e6:.1f}"),
+        ("period_mean_us", f"{s.period_mean * 1e6:.2f}"))]
+
+
+class SampleNode(Node):
+    """A node of the graph; subclasses wire topics and implement ``on_tick``/``poll``."""
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        """Declare ``mode``; the subclass calls ``set_period`` once it knows Ts."""
+        super().__init__(name, **kwargs)
+        self.mode: str = declare_value(
+            self, "mode", "lockstep", "lockstep: step when sample k's inputs arrived; "
+            "realtime: step on wall-clock timers with the newest data", choices=MODES,
+            read_only=True)
+        self.realtime = self.mode == "realtime"
+        self.exit_code: int | None = None
+        self.wake_at: float | None = None  # perf_counter time a lockstep poll is due
+        self.Ts = 0.001
+        self.Ts_ns = 1_000_000
+        self.monitor: PeriodMonitor | None = None
+        self._rt_t0: float | None = None
+        self._rt_k = 0
+        self._next_diag = 0.0
+        self._diag: Publisher | None = None
+
+    def set_period(self, Ts: float) -> None:
+        """Fix the sampling period [s]; in real-time mode also the period monitor."""
+        self.Ts = Ts
+        self.Ts_ns = int(round(Ts * 1e9))
+        if self.realtime:
+            self.monitor = PeriodMonitor(Ts)
+            self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+
+    def sample_publisher(self, topic: str) -> Publisher:
+        """Publisher of a sample topic (JointState, published as raw bytes)."""
+        return self.create_publisher(JointState, topic, SAMPLE_QOS)
+
+    def raw_subscription(self, topic: str, callback: Callable[[bytes], None],
+                         msg_type: Any = JointState) -> Subscription:
+        """Subscription of a sample topic that hands the callback the CDR bytes."""
+        return self.create_subscription(msg_type, topic, callback, SAMPLE_QOS, raw=True)
+
+    # -- stepping ---------------------------------------------------------------------
+
+    def start_realtime(self) -> None:
+        """Begin stepping every Ts from now on (real-time mode)."""
+        if self._rt_t0 is None:
+            self._rt_t0 = time.perf_counter()
+            self._rt_k = 0
+            self._next_diag = self._rt_t0 + DIAG_PERIOD
+
+    def on_tick(self) -> None:
+        """One real-time period's work (real-time mode)."""
+
+    def poll(self) -> None:
+        """Work outside callbacks, after every spin (both modes)."""
+
+    def finish(self, code: int, message: str = "") -> None:
+        """End the node's loop with exit code ``code`` (non-zero: ``message`` is an error)."""
+        if message:
+            (self.get_logger().error if code else self.get_logger().info)(message)
+        if self.realtime:
+            self.publish_diagnostics()
+        self.exit_code = code
+
+    def period_summary(self) -> PeriodSummary | None:
+        """Period statistics so far (real-time mode), else None."""
+        return self.monitor.summary() if self.monitor is not None else None
+
+    def publish_diagnostics(self) -> None:
+        """Report period jitter and missed deadlines on /diagnostics."""
+        s = self.period_summary()
+        if s is None or self._diag is None:
+            return
+        level = DiagnosticStatus.OK if s.missed == 0 else DiagnosticStatus.WARN
+        status = DiagnosticStatus(
+            level=level, name=self.get_fully_qualified_name(), hardware_id="twomass",
+            message=f"p99 jitter {s.jitter_p99 * 1e6:.0f} us, {s.missed} missed of "
+            f"{s.ticks + s.missed} deadlines", values=summary_values(s, self.Ts))
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag.publish(msg)
+
+    def spin(self, executor: Executor) -> int:
+        """Spin until ``finish``; in real-time mode step on the wall-clock schedule."""
+        while self.exit_code is None:
+            now = time.perf_counter()
+            if self._rt_t0 is not None:
+                due = self._rt_t0 + self._rt_k * self.Ts
+                if now >= due:
+                    # Whole periods that passed before this step could run are missed.
+                    skipped = int((now - due) / self.Ts)
+                    self._rt_k += 1 + skipped
+                    if self.monitor is not None:
+                        self.monitor.tick(now, skipped)
+                    self.on_tick()
+                    if now >= self._next_diag:
+                        self._next_diag = now + DIAG_PERIOD
+                        self.publish_diagnostics()
+                    continue
+                timeout = min(due - now, IDLE_TIMEOUT)
+            elif self.wake_at is not None:
+                if now >= self.wake_at:
+                    # Due already: a spin_once with a zero timeout still costs ~0.2 ms.
+                    self.poll()
+                    continue
+                timeout = min(self.wake_at - now, IDLE_TIMEOUT)
+            else:
+                timeout = IDLE_TIMEOUT
+            executor.spin_once(timeout_sec=timeout)
+            self.poll()
+        return self.exit_code

@@ -1,0 +1,101 @@
+"""Get and set parameters of a running node (what ``ros2 param`` does), on rclpy alone."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import yaml
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.task import Future
+
+from twomass_common.errors import ConfigError
+
+__all__ = ["get_parameters", "list_parameters", "parse_value", "set_parameter"]
+
+
+def _wait(executor: Executor, future: Future, timeout: float, what: str) -> Any:
+    """Spin until ``future`` is done; a timeout is a ConfigError naming ``what``."""
+    end = time.monotonic() + timeout
+    while not future.done():
+        left = end - time.monotonic()
+        if left <= 0:
+            raise ConfigError(f"{what}: no answer within {timeout:g} s")
+        executor.spin_once(timeout_sec=min(left, 0.1))
+    return future.result()
+
+
+def _client(node: Node, executor: Executor, target: str, timeout: float) -> AsyncParameterClient:
+    """A parameter client of ``target`` whose services are up."""
+    client = AsyncParameterClient(node, target)
+    end = time.monotonic() + timeout
+    while not client.services_are_ready():
+        if time.monotonic() > end:
+            raise ConfigError(f"node {target!r} not found (no parameter services within "
+                              f"{timeout:g} s; see 'twomass node list')")
+        executor.spin_once(timeout_sec=0.1)
+    return client
+
+
+def list_parameters(node: Node, executor: Executor, target: str,
+                    timeout: float = 5.0) -> list[str]:
+    """Names of every parameter of node ``target``."""
+    client = _client(node, executor, target, timeout)
+    res = _wait(executor, client.list_parameters([], 0), timeout, f"{target} list")
+    return sorted(res.result.names)
+
+
+def get_parameters(node: Node, executor: Executor, target: str, names: list[str],
+                   timeout: float = 5.0) -> dict[str, Any]:
+    """Values of ``names`` on node ``target``; an undeclared name is a ConfigError."""
+    client = _client(node, executor, target, timeout)
+    res = _wait(executor, client.get_parameters(names), timeout, f"{target} get")
+    out: dict[str, Any] = {}
+    for name, value in zip(names, res.values, strict=True):
+        if value.type == ParameterType.PARAMETER_NOT_SET:
+            raise ConfigError(f"node {target!r} has no parameter {name!r}")
+        out[name] = parameter_value_to_python(value)
+    return out
+
+
+def parse_value(text: str, like: Any) -> Any:
+    """A command-line value as YAML, converted to the type of the current value ``like``."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        value = text
+    if value is None:
+        value = text
+    if isinstance(like, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(like, str) and not isinstance(value, str):
+        return text
+    return value
+
+
+def set_parameter(node: Node, executor: Executor, target: str, name: str, text: str,
+                  timeout: float = 5.0) -> Any:
+    """Set ``name`` on ``target`` from its text form; a refusal is a ConfigError with why."""
+    current = get_parameters(node, executor, target, [name], timeout)[name]
+    value = parse_value(text, current)
+    client = _client(node, executor, target, timeout)
+    try:
+        prm = Parameter(name, value=value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} = {text!r}: not a parameter value") from None
+    res = _wait(executor, client.set_parameters([prm]), timeout, f"{target} set")
+    result = res.results[0]
+    if not result.successful:
+        raise ConfigError(f"{target} refused {name} = {text}: {result.reason}")
+    return value
+
+
+def value_text(value: ParameterValue | Any) -> str:
+    """A parameter value as the user typed it (YAML flow style)."""
+    if isinstance(value, ParameterValue):
+        value = parameter_value_to_python(value)
+    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()

@@ -1,0 +1,30 @@
+"""QoS profiles of the topic contract."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["CLOCK_QOS", "DIAGNOSTICS_QOS", "LATCHED_QOS", "SAMPLE_DEPTH", "SAMPLE_QOS"]
+
+# Enough history for a subscriber that matches a few samples late (a recorder or a
+# controller swapping its feedback mid-run) to be handed what it missed.
+SAMPLE_DEPTH = 50
+
+# Sample topics: nothing may be lost in lockstep, so reliable; transient-local so that a
+# reader matched just after a publish still gets that sample (discovery is not atomic).
+SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# /clock: the lockstep plant owns time; rclpy's own time source subscribes to it with
+# its default (reliable, volatile) profile, which this one is compatible with.
+CLOCK_QOS = SAMPLE_QOS
+
+# /twomass/run_info: one message per run that any later subscriber still receives.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)

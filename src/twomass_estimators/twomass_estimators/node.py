@@ -1,0 +1,77 @@
+"""``twomass-estimator``: any registered estimator as a ROS 2 node.
+
+Subscribes /twomass/measurement only (never the true state) and publishes
+/twomass/estimate/<estimator> [w2, ms] with the stamp of the measurement it used.
+Lockstep: one step per measured sample. Real-time: one step every Ts of wall-clock
+time on the newest measurement.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from twomass_common import topics
+from twomass_common.jointstate import JointStateCodec
+from twomass_common.ros.executor import run_node
+from twomass_common.ros.node import SampleNode
+from twomass_common.ros.params import declare_value
+from twomass_common.ros.wire import JointStateReader
+from twomass_estimators import registry
+
+__all__ = ["EstimatorNode", "main"]
+
+
+class EstimatorNode(SampleNode):
+    """Estimates (w2, ms) from the measured w1 and me, sample by sample."""
+
+    def __init__(self) -> None:
+        """Declare the parameters, create the estimator, wire the topics."""
+        super().__init__("estimator")
+        name = declare_value(self, "estimator", "", "registered estimator name (e.g. "
+                             "nn_ff, kalman)", read_only=True)
+        model = declare_value(self, "model", "", "model file of a network (empty: the one "
+                              "trained for the preset)", read_only=True)
+        preset = declare_value(self, "preset", "rig", "measurement preset of the run",
+                               read_only=True)
+        Ts = declare_value(self, "Ts", 0.001, "sampling period (real-time stepping)",
+                           unit="s", lo=1e-6, read_only=True)
+        self.set_period(float(Ts))
+        self.est = registry.create(str(name) or "(empty)", preset=str(preset),
+                                   model=str(model) or None)
+        self.est.reset()
+        self.topic = topics.estimate_topic(self.est.name)
+        self._codec = JointStateCodec(topics.ESTIMATE_NAMES)
+        self._meas = JointStateReader(("w1", "me"), topics.MEASUREMENT)
+        self._pub = self.sample_publisher(self.topic)
+        self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
+        self._last_t = -1
+        self._newest: tuple[int, float, float] | None = None
+
+    def _step(self, t: int, w1: float, me: float) -> None:
+        """One estimator step; a non-finite estimate ends the node instead of spreading."""
+        w2, ms = self.est.step(w1, me)
+        if not (math.isfinite(w2) and math.isfinite(ms)):
+            self.finish(1, f"estimator {self.est.name!r} returned a non-finite estimate "
+                        f"at t = {t / 1e9:.4f} s")
+            return
+        self._pub.publish(self._codec.encode_one(t, (w2, ms)))  # type: ignore[arg-type]
+
+    def _on_measurement(self, raw: bytes) -> None:
+        t, (w1, me) = self._meas.read(raw)
+        if self.realtime:
+            self._newest = (t, w1, me)
+            self.start_realtime()
+        elif t > self._last_t:  # a repeat (history to a late match) is not a new sample
+            self._last_t = t
+            self._step(t, w1, me)
+
+    def on_tick(self) -> None:
+        """Real-time period: step on the newest measurement."""
+        if self._newest is not None:
+            self._step(*self._newest)
+
+
+def main() -> None:
+    """Console script ``twomass-estimator``."""
+    sys.exit(run_node(EstimatorNode, prog="twomass-estimator"))
