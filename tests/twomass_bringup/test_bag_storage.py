@@ -89,6 +89,7 @@ k = 0
 while True:
     rec.write('/twomass/measurement', k * 1_000_000, codec.encode_one(k * 1_000_000, (k, 0.0, 0.0)))
     if k == 300:
+        rec.flush()  # what the period does; makes the bound below exact
         print('written', flush=True)
     k += 1
     time.sleep(0.001)
@@ -113,7 +114,7 @@ def test_killed_writer_is_repaired(tmp_path: Path, storage: str) -> None:
     assert "recovered" in fixed.stdout
     s = read_run(bag).topic(topics.MEASUREMENT)
     k = s["w1"]
-    assert len(k) >= 200  # flushed every 0.2 s: at most the last 0.2 s (+ slack) is lost
+    assert len(k) >= 301  # everything up to the last flush is kept
     np.testing.assert_array_equal(k, np.arange(len(k)))
     assert (tmp_path / "killed.bag.damaged").is_dir()
     assert run_cli("bag", "repair", str(bag), check=True).stdout.endswith(
