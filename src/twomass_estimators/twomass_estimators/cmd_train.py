@@ -84,7 +84,18 @@ def _summary(model: Any) -> str:
             f"training, {m['val']['eq12_percent']:.4f} % validation")
 
 
+def _check_choices(args: argparse.Namespace) -> None:
+    """Refuse a bad --arch or --target before torch is imported (one line, exit 2)."""
+    from twomass_common.errors import ConfigError
+
+    for opt, value, allowed in (("--arch", args.arch, ("ff", "cf", "linear")),
+                                ("--target", args.target, ("w2", "ms"))):
+        if value not in allowed:
+            raise ConfigError(f"{opt} {value!r}: expected one of {', '.join(allowed)}")
+
+
 def _train(args: argparse.Namespace) -> int:
+    _check_choices(args)
     from twomass_common.config import override
     from twomass_estimators.neural import modelfile
     from twomass_estimators.neural.dataset import load_runs
