@@ -20,8 +20,12 @@ _HIDDEN_NODE_PREFIXES = ("twomass_cli_", "twomass_launch_", "_ros2cli")
 
 
 @contextmanager
-def _session(wait: float) -> Iterator[tuple[Any, Any]]:
-    """A short-lived node of this process, after ``wait`` s of discovery."""
+def _session(wait: float, settle: bool = False) -> Iterator[tuple[Any, Any]]:
+    """A short-lived node of this process, after ``wait`` s of discovery.
+
+    ``settle``: then also until discovery has found nothing new for 1 s (for listings;
+    commands aimed at one node or topic wait for that instead).
+    """
     import os
 
     import rclpy
@@ -34,10 +38,26 @@ def _session(wait: float) -> Iterator[tuple[Any, Any]]:
     ex.add_node(node)
     try:
         spin_until(ex, lambda: False, wait)
+        if not settle:
+            yield node, ex
+            return
+        # Discovery trickles in (more so on a busy machine): wait until the graph is still.
+        seen, still_since, end = _graph_view(node), time.monotonic(), time.monotonic() + 8.0
+        while time.monotonic() - still_since < 1.0 and time.monotonic() < end:
+            spin_until(ex, lambda: False, 0.1)
+            now = _graph_view(node)
+            if now != seen:
+                seen, still_since = now, time.monotonic()
         yield node, ex
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _graph_view(node: Any) -> tuple[Any, ...]:
+    """What discovery has found so far: nodes and topics."""
+    return (tuple(sorted(node.get_node_names_and_namespaces())),
+            tuple(sorted((t, tuple(ty)) for t, ty in node.get_topic_names_and_types())))
 
 
 def _fqn(name: str, ns: str) -> str:
@@ -76,12 +96,13 @@ def _publishers(node: Any, ex: Any, topic: str, timeout: float) -> tuple[str, li
     return infos[0].topic_type, infos
 
 
-def _qos_for(infos: list[Any]) -> Any:
-    """A subscription QoS every publisher matches (transient local only if all offer it)."""
+def _qos_for(infos: list[Any], *, latched: bool) -> Any:
+    """A subscription QoS every publisher matches; history only for a latched topic."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     rel = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-    dur = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    dur = latched and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                          for i in infos)
     return QoSProfile(depth=100,
                       reliability=ReliabilityPolicy.RELIABLE if rel
                       else ReliabilityPolicy.BEST_EFFORT,
@@ -92,7 +113,7 @@ def _qos_for(infos: list[Any]) -> Any:
 # -- node / topic ---------------------------------------------------------------------
 
 def _node_list(args: argparse.Namespace) -> int:
-    with _session(args.wait) as (node, _ex):
+    with _session(args.wait, settle=True) as (node, _ex):
         names = sorted(_fqn(n, ns) for n, ns in node.get_node_names_and_namespaces()
                        if not n.startswith(_HIDDEN_NODE_PREFIXES))
     for n in names:
@@ -101,13 +122,25 @@ def _node_list(args: argparse.Namespace) -> int:
 
 
 def _topic_list(args: argparse.Namespace) -> int:
-    with _session(args.wait) as (node, _ex):
+    with _session(args.wait, settle=True) as (node, _ex):
         found = sorted(node.get_topic_names_and_types())
         rows = [(t, ", ".join(types), node.count_publishers(t), node.count_subscribers(t))
                 for t, types in found]
     for topic, types, npub, nsub in rows:
         print(f"{topic} [{types}] {npub} pub, {nsub} sub" if args.verbose else topic)
     return 0
+
+
+def _skip_history(node: Any, ex: Any, sub: Any, timeout: float) -> None:
+    """Wait until ``sub`` is matched, then let the history handed to it go by.
+
+    Sample topics keep a second of history (twomass_common.ros.qos) that Fast DDS hands
+    even to a volatile reader; echo and hz are about live messages.
+    """
+    from twomass_common.ros.executor import spin_until
+
+    spin_until(ex, lambda: sub.get_publisher_count() > 0, timeout)
+    spin_until(ex, lambda: False, 0.3)
 
 
 def _echo(args: argparse.Namespace) -> int:
@@ -118,15 +151,23 @@ def _echo(args: argparse.Namespace) -> int:
     with _session(args.wait) as (node, ex):
         msgtype, infos = _publishers(node, ex, args.topic, args.timeout)
         got: list[Any] = []
+        live = [False]
 
         def on_msg(msg: Any) -> None:
-            if len(got) < args.count:
+            if live[0] and len(got) < args.count:
                 got.append(msg)
                 print(yaml.safe_dump(message_to_plain(msg), default_flow_style=None,
                                      sort_keys=False).rstrip() + "\n---", flush=True)
 
-        node.create_subscription(_message_class(msgtype), args.topic, on_msg,
-                                 _qos_for(infos))
+        # A latched one-message topic (such as /twomass/run_info) is all history.
+        latched = all(i.qos_profile.depth <= 1 for i in infos)
+        sub = node.create_subscription(_message_class(msgtype), args.topic, on_msg,
+                                       _qos_for(infos, latched=latched))
+        if latched:
+            live[0] = True
+        else:
+            _skip_history(node, ex, sub, args.timeout)
+            live[0] = True
         spin_until(ex, lambda: len(got) >= args.count, args.timeout)
     if not got:
         from twomass_common.errors import ConfigError
@@ -142,11 +183,10 @@ def _hz(args: argparse.Namespace) -> int:
     with _session(args.wait) as (node, ex):
         msgtype, infos = _publishers(node, ex, args.topic, args.timeout)
         arrivals: list[float] = []
-        node.create_subscription(_message_class(msgtype), args.topic,
-                                 lambda _raw: arrivals.append(time.perf_counter()),
-                                 _qos_for(infos), raw=True)
-        # History handed over on matching arrives in a burst: skip it, then measure.
-        spin_until(ex, lambda: False, 0.3)
+        sub = node.create_subscription(_message_class(msgtype), args.topic,
+                                       lambda _raw: arrivals.append(time.perf_counter()),
+                                       _qos_for(infos, latched=False), raw=True)
+        _skip_history(node, ex, sub, args.timeout)
         arrivals.clear()
         spin_until(ex, lambda: False, args.duration)
     n = len(arrivals)
@@ -192,9 +232,12 @@ def _param_set(args: argparse.Namespace) -> int:
 
 
 def _common(p: argparse.ArgumentParser, *, timeout: bool = False) -> None:
-    p.add_argument("--wait", type=float, default=1.0, metavar="S",
-                   help="seconds of discovery before answering (default 1.0)")
-    if timeout:
+    if not timeout:
+        p.add_argument("--wait", type=float, default=2.0, metavar="S",
+                       help="seconds of discovery at least, then until nothing new appears "
+                       "for 1 s (default 2)")
+    else:
+        p.set_defaults(wait=0.0)
         p.add_argument("--timeout", type=float, default=5.0, metavar="S",
                        help="seconds to wait for a publisher, message or answer (default 5)")
 

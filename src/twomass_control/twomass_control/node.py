@@ -113,7 +113,8 @@ class ControllerNode(SampleNode):
         topic = topics.STATE if self.feedback == "true" else topics.estimate_topic(
             self.feedback)
         self._fb = JointStateReader(("w2", "ms"), topic)
-        self._fb_sub = self.raw_subscription(topic, self._on_feedback)
+        self._fb_sub = self.raw_subscription(
+            topic, lambda raw, reader=self._fb: self._on_feedback(raw, reader))
 
     def _apply_changes(self) -> None:
         """At a sample boundary: swap the feedback source, take new design parameters."""
@@ -151,8 +152,10 @@ class ControllerNode(SampleNode):
             self._w1s[t] = w1
             self._try_step()
 
-    def _on_feedback(self, raw: bytes) -> None:
-        t, (w2, ms) = self._fb.read(raw)
+    def _on_feedback(self, raw: bytes, reader: JointStateReader) -> None:
+        if reader is not self._fb:
+            return  # queued for the source swapped away from: not this source's value
+        t, (w2, ms) = reader.read(raw)
         if self.realtime:
             self._w2_ms = (w2, ms)
         elif t >= self.next_t:

@@ -114,17 +114,18 @@ class PlantNode(SampleNode):
             t_ns, tuple(float(v) for v in st)))
         self._t_sent = time.monotonic()
 
-    def _advance(self, me_ref: float) -> None:
-        """Apply me_ref over the period, move to the next sample and publish it."""
-        mLa, mLp = self._load(self.k)
-        self.plant.advance(me_ref, mLa, mLp)
-        self.k += 1
-        if self.k >= self.n and not self.keep_running:
-            wall = time.perf_counter() - self._t_wall0
-            self.finish(0, f"run complete: {self.n} samples, {self.n * self.Ts:.3f} s "
-                        f"simulated in {wall:.3f} s ({self.n * self.Ts / max(wall, 1e-9):.2f}x "
-                        "real time)")
-            return
+    def _advance(self, me_ref: float, periods: int = 1) -> None:
+        """Apply me_ref over ``periods`` periods, then publish the sample reached."""
+        for _ in range(periods):
+            mLa, mLp = self._load(self.k)
+            self.plant.advance(me_ref, mLa, mLp)
+            self.k += 1
+            if self.k >= self.n and not self.keep_running:
+                wall = time.perf_counter() - self._t_wall0
+                self.finish(0, f"run complete: {self.n} samples, {self.n * self.Ts:.3f} s "
+                            f"simulated in {wall:.3f} s "
+                            f"({self.n * self.Ts / max(wall, 1e-9):.2f}x real time)")
+                return
         self._publish_sample()
 
     def _on_command(self, raw: bytes) -> None:
@@ -168,11 +169,15 @@ class PlantNode(SampleNode):
                         f"{self.timeout:g} s: is the controller (and its feedback) running?")
 
     def on_tick(self) -> None:
-        """Real-time period: advance with the newest command, publish the new sample."""
+        """Real-time period: advance with the newest command, publish the new sample.
+
+        Time does not wait for a late step: the periods it missed are integrated with
+        the held command too, and their samples are not measured (gaps in the stamps).
+        """
         if self.k == 0 and self.plant.k == 0 and self._t_sent == 0.0:
             self._publish_sample()
         else:
-            self._advance(self.me_ref)
+            self._advance(self.me_ref, 1 + self.skipped)
 
 
 def main() -> None:

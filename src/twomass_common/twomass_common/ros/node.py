@@ -60,6 +60,7 @@ class SampleNode(Node):
         self.monitor: PeriodMonitor | None = None
         self._rt_t0: float | None = None
         self._rt_k = 0
+        self.skipped = 0  # periods the current real-time step came too late for
         self._next_diag = 0.0
         self._diag: Publisher | None = None
 
@@ -131,6 +132,7 @@ class SampleNode(Node):
                     # Whole periods that passed before this step could run are missed.
                     skipped = int((now - due) / self.Ts)
                     self._rt_k += 1 + skipped
+                    self.skipped = skipped
                     if self.monitor is not None:
                         self.monitor.tick(now, skipped)
                     self.on_tick()

@@ -50,9 +50,10 @@ def list_parameters(node: Node, executor: Executor, target: str,
 
 
 def get_parameters(node: Node, executor: Executor, target: str, names: list[str],
-                   timeout: float = 5.0) -> dict[str, Any]:
+                   timeout: float = 5.0, *,
+                   client: AsyncParameterClient | None = None) -> dict[str, Any]:
     """Values of ``names`` on node ``target``; an undeclared name is a ConfigError."""
-    client = _client(node, executor, target, timeout)
+    client = client or _client(node, executor, target, timeout)
     res = _wait(executor, client.get_parameters(names), timeout, f"{target} get")
     out: dict[str, Any] = {}
     for name, value in zip(names, res.values, strict=True):
@@ -80,9 +81,9 @@ def parse_value(text: str, like: Any) -> Any:
 def set_parameter(node: Node, executor: Executor, target: str, name: str, text: str,
                   timeout: float = 5.0) -> Any:
     """Set ``name`` on ``target`` from its text form; a refusal is a ConfigError with why."""
-    current = get_parameters(node, executor, target, [name], timeout)[name]
-    value = parse_value(text, current)
     client = _client(node, executor, target, timeout)
+    current = get_parameters(node, executor, target, [name], timeout, client=client)[name]
+    value = parse_value(text, current)
     try:
         prm = Parameter(name, value=value)
     except (TypeError, ValueError):

@@ -6,9 +6,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 __all__ = ["CLOCK_QOS", "DIAGNOSTICS_QOS", "LATCHED_QOS", "SAMPLE_DEPTH", "SAMPLE_QOS"]
 
-# Enough history for a subscriber that matches a few samples late (a recorder or a
-# controller swapping its feedback mid-run) to be handed what it missed.
-SAMPLE_DEPTH = 50
+# With KEEP_LAST a reliable writer drops what a slow reader has not acknowledged once
+# the depth is exceeded: one second at 1 kHz covers a recorder flushing its bag. The
+# same history is handed to a reader matched late (a controller swapping feedback).
+SAMPLE_DEPTH = 1000
 
 # Sample topics: nothing may be lost in lockstep, so reliable; transient-local so that a
 # reader matched just after a publish still gets that sample (discovery is not atomic).
