@@ -84,7 +84,7 @@ def test_two_graphs_on_two_domains_do_not_see_each_other(tmp_path: Path) -> None
              f"plant.seed={i}", "--record", str(tmp_path / f"g{i}.bag")],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env))
     for p in procs:
-        out, err = p.communicate(timeout=120)
+        _, err = p.communicate(timeout=120)
         assert p.returncode == 0, err
     runs = [read_run(tmp_path / f"g{i}.bag") for i in (1, 2)]
     for i, run in enumerate(runs, start=1):

@@ -112,9 +112,12 @@ class ControllerNode(SampleNode):
             return
         topic = topics.STATE if self.feedback == "true" else topics.estimate_topic(
             self.feedback)
-        self._fb = JointStateReader(("w2", "ms"), topic)
-        self._fb_sub = self.raw_subscription(
-            topic, lambda raw, reader=self._fb: self._on_feedback(raw, reader))
+        reader = self._fb = JointStateReader(("w2", "ms"), topic)
+
+        def on_feedback(raw: bytes) -> None:
+            self._on_feedback(raw, reader)
+
+        self._fb_sub = self.raw_subscription(topic, on_feedback)
 
     def _apply_changes(self) -> None:
         """At a sample boundary: swap the feedback source, take new design parameters."""
