@@ -36,22 +36,21 @@ def _run(args: argparse.Namespace) -> int:
     feedback = args.feedback or ("nn_ff_opt" if "nn_ff_opt" in names else "true")
     out = Path(args.out) / time.strftime("demo-%Y%m%d-%H%M%S")
     out.parent.mkdir(parents=True, exist_ok=True)
+    # The fed-back estimator and the Kalman filter, the paper's reference on the rig:
+    # few enough node processes for a 2-core machine to run the graph briskly.
+    shown = [n for n in dict.fromkeys([feedback, "kalman"]) if n in names]
     common = ["--scenario", args.scenario, "--plant", args.plant, "--feedback", feedback,
-              "--estimators", ",".join(names)]
-    try:
-        from twomass_bringup import launcher
-    except ImportError:
-        launcher = None  # type: ignore[assignment]
-    if launcher is not None and not args.offline and hasattr(launcher, "main"):
-        print(f"twomass demo: the node graph, {args.scenario} on the {args.plant} preset, "
-              f"feedback from {feedback}")
-        rc = int(launcher.main([*common, "--record", str(out)]) or 0)
-    else:
-        from twomass_bringup.cli import main
+              "--estimators", ",".join(shown)]
+    from twomass_bringup.cli import main
 
+    if args.offline:
         print(f"twomass demo: offline simulator, {args.scenario} on the {args.plant} preset, "
               f"feedback from {feedback}")
         rc = main(["simulate", *common, "--out", str(out)])
+    else:
+        print(f"twomass demo: the node graph (one process per node, lockstep), "
+              f"{args.scenario} on the {args.plant} preset, feedback from {feedback}")
+        rc = main(["launch", *common, "--record", str(out)])
     if rc == 0:
         _summary(out)
     return rc
