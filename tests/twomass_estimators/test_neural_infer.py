@@ -50,3 +50,16 @@ def test_first_samples_defined_and_nan_not_kept() -> None:
     ref.step(0.1, 0.2)
     assert all(math.isnan(v) for v in est.step(math.nan, 0.2))
     assert est.step(0.3, 0.1) == ref.step(0.3, 0.1)
+
+
+def test_inference_path_imports_no_torch() -> None:
+    """Creating and stepping a shipped network estimator never imports torch."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom twomass_estimators import registry\n"
+            "e = registry.create('nn_ff_opt', preset='rig')\ne.reset()\ne.step(0.1, 0.2)\n"
+            "print('torch' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

@@ -38,7 +38,8 @@ def train_one(runs: Any, cfg: Any, val_runs: Any = (), *, quiet: bool = False) -
     """Train with a progress bar over the restarts; returns the model."""
     from twomass_estimators.neural.train import train
 
-    bar = None if quiet else _bar(cfg.lm.restarts, f"train {cfg.arch} {cfg.target}")
+    bar = None if quiet or cfg.arch == "linear" else _bar(cfg.lm.restarts,
+                                                          f"train {cfg.arch} {cfg.target}")
     best = [float("inf")]
 
     def progress(r: int, res: Any) -> None:
