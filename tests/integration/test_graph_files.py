@@ -31,8 +31,9 @@ def test_default_graph_plans_one_process_per_node_and_estimator() -> None:
     assert plant["preset"] == "rig" and plant["mode"] == "lockstep"
     assert by["controller"].parameters["feedback"] == "kalman"
     assert topics.estimate_topic("kalman") in by["controller"].subscribes
+    assert topics.CLOCK not in by["recorder"].parameters["topics"]
     assert set(by["recorder"].parameters["topics"]) >= {
-        topics.CLOCK, topics.RUN_INFO, topics.estimate_topic("luenberger"),
+        topics.RUN_INFO, topics.estimate_topic("luenberger"),
         topics.estimate_topic("kalman")}
     assert by["reference"].parameters["use_sim_time"] is True
     assert "-r" in by["plant"].argv(Path("p.yaml"), Path("/nonexistent"))

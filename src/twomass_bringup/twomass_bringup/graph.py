@@ -169,10 +169,15 @@ def load_graph(name_or_path: str) -> GraphSpec:
 
 
 def recorded_topics(cfg: RunConfig, mode: str) -> list[str]:
-    """The contract topics a run of ``cfg`` produces (what ``--record`` keeps)."""
+    """The contract topics a run of ``cfg`` produces (what ``--record`` keeps).
+
+    Not /clock: in lockstep it equals the sample stamps (a player makes it again from
+    bag time), and each extra delivery per sample costs the graph speed.
+    """
     out = [topics.RUN_INFO, topics.REFERENCE, topics.MEASUREMENT, topics.STATE,
            topics.COMMAND, *(topics.estimate_topic(e) for e in cfg.estimators)]
-    out.append(topics.CLOCK if mode == "lockstep" else "/diagnostics")
+    if mode == "realtime":
+        out.append("/diagnostics")
     return out
 
 

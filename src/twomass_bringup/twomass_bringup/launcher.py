@@ -36,6 +36,7 @@ __all__ = ["LaunchResult", "run_graph"]
 
 READY_TIMEOUT = 60.0  # s for every process to start and connect (imports, numba, DDS)
 STOP_TIMEOUT = 10.0  # s a node has to exit after SIGINT before it is killed
+RECORDER_DRAIN = 0.5  # s between the last node's exit and stopping the recorder
 SETTLE = 0.3  # s between "every endpoint visible" and the first sample: DDS matching
 
 
@@ -152,7 +153,11 @@ class _Graph:
         late: list[str] = []
         groups = [[p for p in self.procs if p.spec.role != "recorder"],
                   [p for p in self.procs if p.spec.role == "recorder"]]
-        for group in groups:
+        for i, group in enumerate(groups):
+            if i and group:
+                # The others waited for the recorder to acknowledge their last samples;
+                # give it a moment to take them from its queue before it closes the bag.
+                time.sleep(RECORDER_DRAIN)
             for p in group:
                 if p.popen.poll() is None:
                     p.popen.send_signal(signal.SIGINT)

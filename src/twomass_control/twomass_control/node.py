@@ -65,6 +65,7 @@ class ControllerNode(SampleNode):
         self._fb_sub: Subscription | None = None
         self._fb = JointStateReader(("w2", "ms"))
         self._subscribe_feedback()
+        self.follow_sample_time()
         # Lockstep buffers: stamp [ns] -> values of the sample still being gathered.
         self.next_t = 0
         self._refs: dict[int, float] = {}
@@ -152,6 +153,7 @@ class ControllerNode(SampleNode):
         if self.realtime:
             self._w1 = (t, w1)
         elif t >= self.next_t:
+            self.sample_time(t)
             self._w1s[t] = w1
             self._try_step()
 

@@ -44,6 +44,7 @@ class ReferenceNode(SampleNode):
             self._start_sub = self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
         else:
             self.raw_subscription(topics.CLOCK, self._on_clock, Clock)
+            self.follow_sample_time()
 
     def _publish(self, t_ns: int) -> None:
         """Publish w_ref at sample time ``t_ns``."""
@@ -56,6 +57,7 @@ class ReferenceNode(SampleNode):
         t_ns = clock_stamp(raw)
         if t_ns > self._last_t:  # a repeat (history to a late match) is not a new sample
             self._last_t = t_ns
+            self.sample_time(t_ns)
             self._publish(t_ns)
 
     def _on_measurement(self, raw: bytes) -> None:

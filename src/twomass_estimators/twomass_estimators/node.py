@@ -45,6 +45,7 @@ class EstimatorNode(SampleNode):
         self._meas = JointStateReader(("w1", "me"), topics.MEASUREMENT)
         self._pub = self.sample_publisher(self.topic)
         self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
+        self.follow_sample_time()
         self._last_t = -1
         self._newest: tuple[int, float, float] | None = None
 
@@ -64,6 +65,7 @@ class EstimatorNode(SampleNode):
             self.start_realtime()
         elif t > self._last_t:  # a repeat (history to a late match) is not a new sample
             self._last_t = t
+            self.sample_time(t)
             self._step(t, w1, me)
 
     def on_tick(self) -> None:

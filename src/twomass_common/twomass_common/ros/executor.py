@@ -2,13 +2,15 @@
 
 ``EventsExecutor.spin()`` and ``spin_once()`` without a timeout hang at 100 % CPU and
 ignore signals (shared/notes/platform.md), so everything here passes a timeout.
-SIGINT and SIGTERM shut the context down, which makes ``spin_once`` raise
-``ExternalShutdownException``; ``run_node`` turns that into a normal exit.
+``run_node`` handles SIGINT and SIGTERM itself: the node's loop ends, its last
+samples are acknowledged, then rclpy shuts down (a plain rclpy node would get
+``ExternalShutdownException`` from ``spin_once`` instead, also handled here).
 """
 
 from __future__ import annotations
 
 import contextlib
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -17,6 +19,7 @@ from typing import Protocol
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from twomass_common.errors import TwomassError
 
@@ -24,6 +27,8 @@ __all__ = ["SpinningNode", "make_executor", "run_node", "spin_until"]
 
 # Longest a spin_once may block: how quickly a loop notices a flag set outside callbacks.
 IDLE_TIMEOUT = 0.1  # s
+# Longest a node waits on exit for its subscribers to acknowledge its last samples.
+FLUSH_TIMEOUT = 5.0  # s
 
 
 class SpinningNode(Protocol):
@@ -32,6 +37,12 @@ class SpinningNode(Protocol):
     def spin(self, executor: Executor) -> int:
         """Spin until the node's work is done; return the process exit code."""
         ...
+
+    def request_stop(self) -> None:
+        """End the loop soon with exit code 0 (called from a signal handler)."""
+
+    def flush(self, timeout: float) -> None:
+        """Wait until every subscriber has acknowledged what this node published."""
 
     def destroy_node(self) -> None:
         """Release the node's entities."""
@@ -57,11 +68,23 @@ def run_node(factory: Callable[[], SpinningNode], *, prog: str,
              args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin it, shut down; returns the exit code.
 
-    Bad parameters are one line ``PROG: error: ...`` and exit code 2; SIGINT or
-    SIGTERM end the node normally (exit code 0).
+    Bad parameters are one line ``PROG: error: ...`` and exit code 2. SIGINT and SIGTERM
+    end the node normally (exit code 0) after its subscribers have acknowledged what it
+    published: rclpy's own handlers would shut the context down at once, and a reliable
+    writer that goes away takes its unacknowledged samples (a recorder's last second)
+    with it.
     """
-    rclpy.init(args=list(args) if args is not None else sys.argv)
     node: SpinningNode | None = None
+
+    def on_signal(signum: int, frame: object) -> None:
+        if node is None:
+            raise KeyboardInterrupt
+        node.request_stop()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=list(args) if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
     try:
         try:
             node = factory()
@@ -70,12 +93,13 @@ def run_node(factory: Callable[[], SpinningNode], *, prog: str,
             return 2
         executor = make_executor()
         executor.add_node(node)  # type: ignore[arg-type]
-        return node.spin(executor)
+        code = node.spin(executor)
+        node.flush(FLUSH_TIMEOUT)
+        return code
     except (ExternalShutdownException, KeyboardInterrupt):
         return 0
     finally:
         if node is not None:
-            with contextlib.suppress(Exception):
+            with contextlib.suppress(Exception):  # the context may be gone already
                 node.destroy_node()
         rclpy.try_shutdown()
-

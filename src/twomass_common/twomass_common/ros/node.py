@@ -8,15 +8,19 @@ jitter and missed deadlines on /diagnostics once a second.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import ClockType
+from rclpy.duration import Duration
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
 from twomass_common.ros.executor import IDLE_TIMEOUT
@@ -63,6 +67,8 @@ class SampleNode(Node):
         self.skipped = 0  # periods the current real-time step came too late for
         self._next_diag = 0.0
         self._diag: Publisher | None = None
+        self._sample_clock: Any = None
+        self._sim_ns = -1
 
     def set_period(self, Ts: float) -> None:
         """Fix the sampling period [s]; in real-time mode also the period monitor."""
@@ -71,6 +77,25 @@ class SampleNode(Node):
         if self.realtime:
             self.monitor = PeriodMonitor(Ts)
             self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+
+    def follow_sample_time(self) -> None:
+        """With use_sim_time in lockstep, take sim time from the samples this node receives.
+
+        Every sample's stamp is t_k, exactly what /clock says during sample k, so the
+        node's clock reads the same; dropping rclpy's own /clock subscription saves one
+        delivery per node and sample, which on this machine costs about 0.1 ms of CPU.
+        """
+        if self.realtime or not self.get_parameter("use_sim_time").value:
+            return
+        self._time_source.detach_node()  # rclpy's TimeSource: drops its /clock subscription
+        self._sample_clock = self.get_clock()
+
+    def sample_time(self, t_ns: int) -> None:
+        """The newest sample time seen [ns]: the node's sim time (see follow_sample_time)."""
+        if self._sample_clock is not None and t_ns > self._sim_ns:
+            self._sim_ns = t_ns
+            self._sample_clock.set_ros_time_override(
+                Time(nanoseconds=t_ns, clock_type=ClockType.ROS_TIME))
 
     def sample_publisher(self, topic: str) -> Publisher:
         """Publisher of a sample topic (JointState, published as raw bytes)."""
@@ -103,6 +128,21 @@ class SampleNode(Node):
         if self.realtime:
             self.publish_diagnostics()
         self.exit_code = code
+
+    def request_stop(self) -> None:
+        """End the loop with exit code 0 at the next spin (SIGINT, SIGTERM)."""
+        if self.exit_code is None:
+            self.exit_code = 0
+
+    def flush(self, timeout: float) -> None:
+        """Wait until every subscriber acknowledged this node's samples (at most ``timeout``)."""
+        end = time.monotonic() + timeout
+        for pub in list(self.publishers):
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            with contextlib.suppress(Exception):  # a publisher being torn down
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
     def period_summary(self) -> PeriodSummary | None:
         """Period statistics so far (real-time mode), else None."""

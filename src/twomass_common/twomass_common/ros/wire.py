@@ -40,12 +40,14 @@ class JointStateReader:
         """Read the signals ``names`` (in this order) from messages on ``topic``."""
         self.names = tuple(names)
         self.topic = topic
-        # size -> [(codec, struct of the doubles, index of each wanted name)]
-        self._layouts: dict[int, list[tuple[JointStateCodec, struct.Struct,
+        # size -> [(codec, bytes 12..offset that identify the layout, struct of the
+        # doubles, index of each wanted name)]
+        self._layouts: dict[int, list[tuple[JointStateCodec, bytes, struct.Struct,
                                             tuple[int, ...]]]] = {}
         self.frame_id = ""
 
-    def _learn(self, raw: bytes) -> tuple[JointStateCodec, struct.Struct, tuple[int, ...]]:
+    def _learn(self, raw: bytes) -> tuple[JointStateCodec, bytes, struct.Struct,
+                                          tuple[int, ...]]:
         """Learn the layout of a message not seen before."""
         msg: Any = typestore().deserialize_cdr(raw, topics.JOINT_STATE)
         have = tuple(msg.name)
@@ -55,19 +57,19 @@ class JointStateReader:
                            f"{list(self.names)} in 'position', got names {list(have)} with "
                            f"{len(msg.position)} positions")
         codec = JointStateCodec(have, msg.header.frame_id)
-        entry = (codec, struct.Struct(f"<{len(have)}d"),
-                 tuple(have.index(n) for n in self.names))
+        entry = (codec, codec.template[12:codec.offset].tobytes(),
+                 struct.Struct(f"<{len(have)}d"), tuple(have.index(n) for n in self.names))
         self._layouts.setdefault(len(raw), []).append(entry)
         return entry
 
     def read(self, raw: bytes) -> tuple[int, tuple[float, ...]]:
         """Return (stamp [ns], values of ``names``); ``frame_id`` is left in the reader."""
         for entry in self._layouts.get(len(raw), ()):
-            if entry[0].matches(raw):
+            if raw[12:entry[0].offset] == entry[1]:
                 break
         else:
             entry = self._learn(raw)
-        codec, doubles, index = entry
+        codec, _, doubles, index = entry
         self.frame_id = codec.frame_id
         values = doubles.unpack_from(raw, codec.offset)
         return stamp_ns(raw), tuple(values[i] for i in index)
