@@ -55,13 +55,17 @@ def main() -> None:
             est = registry.create(name, preset=preset)
             est.reset()
             step = est.step
-            best = float("inf")
-            for _ in range(3):
-                t0 = time.perf_counter()
+            wall = cpu = float("inf")
+            for _ in range(5):
+                # CPU time as well as wall time: on a shared machine the wall clock also
+                # counts the time the process waited for a core.
+                t0, c0 = time.perf_counter(), time.process_time()
                 for a, b in zip(w1, me, strict=True):
                     step(a, b)
-                best = min(best, (time.perf_counter() - t0) / len(w1))
-            print(f"step {name:9s} ({preset:5s} models): {best * 1e6:.1f} us/sample")
+                wall = min(wall, (time.perf_counter() - t0) / len(w1))
+                cpu = min(cpu, (time.process_time() - c0) / len(w1))
+            print(f"step {name:9s} ({preset:5s} models): {wall * 1e6:.1f} us/sample wall, "
+                  f"{cpu * 1e6:.1f} us CPU")
 
 
 if __name__ == "__main__":

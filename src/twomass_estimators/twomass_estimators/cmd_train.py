@@ -178,8 +178,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     q.add_argument("model", metavar="MODEL", help="trained model file")
     _bag_options(q)
     q.add_argument("--out", required=True, metavar="MODEL", help="pruned model file to write")
-    q.add_argument("--tries", type=int, default=1, help="candidates retrained per step "
-                   "before stopping (default 1: the paper)")
+    q.add_argument("--tries", type=int, default=3, help="best removals retrained per step "
+                   "before concluding that none lowers the error (default 3; 1: strictly "
+                   "greedy)")
     q.set_defaults(func=_prune)
 
     a = sub.add_parser("train-all", help="simulate the training runs and remake every "

@@ -183,7 +183,10 @@ class InputStream:
             self._B[n:, 1] = B
             # Steady state of a constant input: what "held at sample 0" means here.
             self._S0 = np.linalg.solve(np.eye(2 * n) - self._A, self._B)
-            self._s = np.zeros(2 * n)
+            # One product per sample: s(k) = [As Bs] @ [s(k-1), u(k)].
+            self._AB = np.hstack([self._A, self._B])
+            self._su = np.zeros(2 * n + 2)
+            self._n2 = 2 * n
         else:
             L = design.history
             self._L = L
@@ -192,24 +195,34 @@ class InputStream:
             self._buf = np.zeros((2, 2 * L))
         self._p = 0
         self._fresh = True
-        self._u = np.zeros(2)
 
     def reset(self) -> None:
         """Forget the history: the next sample is sample 0."""
         self._fresh = True
 
+    @property
+    def lift(self) -> np.ndarray:
+        """Matrix G with inputs = G @ ``push_raw(...)`` (F, or the identity for Laguerre)."""
+        return np.eye(2 * self.design.window) if self._lag else self._F
+
     def push(self, w1: float, me: float) -> np.ndarray:
         """Add sample k and return its input vector (a view: copy it to keep it)."""
+        r = self.push_raw(w1, me)
+        return r if self._lag else self._F @ r
+
+    def push_raw(self, w1: float, me: float) -> np.ndarray:
+        """Add sample k; return the history window (or Laguerre state) the inputs map from."""
         if self._lag:
-            u = self._u
-            u[0] = w1
-            u[1] = me
+            su, n2 = self._su, self._n2
+            su[n2] = w1
+            su[n2 + 1] = me
             if self._fresh:
                 self._fresh = False
-                self._s = self._S0 @ u
+                s = self._S0 @ su[n2:]
             else:
-                self._s = self._A @ self._s + self._B @ u
-            return self._s
+                s = self._AB @ su
+            su[:n2] = s
+            return s
         L = self._L
         buf = self._buf
         if self._fresh:
@@ -223,8 +236,7 @@ class InputStream:
             buf[1, p] = buf[1, p + L] = me
         p = self._p
         # Oldest first: slots p+1 .. p+L hold samples k-L+1 .. k.
-        window = buf[:, p + 1:p + L + 1].ravel()
-        return self._F @ window
+        return buf[:, p + 1:p + L + 1].ravel()
 
 
 def history_matrix(w1: np.ndarray, me: np.ndarray, L: int) -> np.ndarray:

@@ -53,8 +53,11 @@ class NeuralEstimator:
             self._V = np.zeros((2, self._W.shape[0]))
             self._V[0, :h2] = f2[2]
             self._V[1, h2:] = fs[2]
-            self._D = np.vstack([f2[3], fs[3]])
-            self._c = np.array([f2[4], fs[4]])
+            D = np.vstack([f2[3], fs[3]])
+            # Outputs' direct part and hidden net inputs in one product with the raw
+            # history: z = M r + m, y = z[:2] + V tanh(z[2:]).
+            self._M = np.vstack([D, self._W]) @ self._streams[0].lift
+            self._m = np.concatenate([[f2[4], fs[4]], self._b])
             self._hidden = self._W.shape[0] > 0
         self._parts = [f2, fs]
 
@@ -68,11 +71,12 @@ class NeuralEstimator:
         if not (math.isfinite(w1) and math.isfinite(me)):
             return math.nan, math.nan
         if self._shared:
-            x = self._streams[0].push(w1, me)
-            y = self._D @ x + self._c
+            z = self._M @ self._streams[0].push_raw(w1, me)
+            z += self._m
             if self._hidden:
-                y += self._V @ np.tanh(self._W @ x + self._b)
-            return float(y[0]), float(y[1])
+                y = z[:2] + self._V @ np.tanh(z[2:])
+                return float(y[0]), float(y[1])
+            return float(z[0]), float(z[1])
         out = []
         for stream, (W, b, v, D, c) in zip(self._streams, self._parts, strict=True):
             x = stream.push(w1, me)

@@ -5,9 +5,10 @@ and compute the error; 3. keep the network with the smallest error; 4. retrain i
 5. repeat from 1; 6. stop when no removal gives a smaller error.
 
 "Error" is eq. 12 on the validation rows. Step 6 is read after retraining: the pruned,
-retrained network must have a smaller error than the network it came from, or the
-procedure ends with the latter. ``tries`` > 1 retrains the next-best candidates of
-step 3 before giving up (``tries`` = 1 is the paper's procedure to the letter).
+retrained network must have a smaller error than the network it came from. "No
+possibility to obtain a smaller error" is checked on the ``tries`` most promising
+removals of step 2 (default 3), retrained in order until one helps; ``tries`` = 1 is
+the strictly greedy reading (only the best removal of step 3 is retrained).
 """
 
 from __future__ import annotations
@@ -36,8 +37,8 @@ __all__ = ["PruneConfig", "PruneStep", "prune"]
 class PruneConfig:
     """Settings of the pruning procedure."""
 
-    tries: int = param(1, "candidates of step 3 retrained before stopping (1: the paper)",
-                       lo=1)
+    tries: int = param(3, "best removals of step 2 retrained before concluding that no "
+                       "removal lowers the error (1: strictly greedy)", lo=1)
     min_connections: int = param(1, "never prune below this many connections", lo=1)
     lm: LMConfig = dataclasses.field(
         default_factory=lambda: LMConfig(epochs=150, restarts=1, max_fail=30))

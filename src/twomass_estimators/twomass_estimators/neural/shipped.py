@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 
 from twomass_estimators.neural.train import TrainConfig
 
-__all__ = ["PRESETS", "SHIPPED", "Recipe", "recipes"]
+__all__ = ["CF", "PRESETS", "SHIPPED", "Recipe", "recipes"]
 
 PRESETS = ("clean", "rig")
 
@@ -26,11 +26,14 @@ class Recipe:
 
 # Ideal sensors: eq. 10's six samples (in difference form, the same information).
 _CLEAN = TrainConfig(arch="ff", hidden=8, window=3, form="diff")
-# Quantised speed and noisy torque: six Laguerre filters per signal summarise ~30 ms of
-# history; 4 hidden units keep the network at 57 weights (6-8-1 has 65).
-_RIG = TrainConfig(arch="ff", hidden=4, window=6, form="laguerre", pole=0.85)
+# Quantised speed and noisy torque: eight Laguerre filters per signal summarise ~30 ms of
+# history; 3 hidden units keep FF at 55 weights (6-8-1 has 65) and CF at 71 (as CF
+# 6-8-1). Pole and size were chosen on the validation error of the training run.
+_RIG = TrainConfig(arch="ff", hidden=3, window=8, form="laguerre", pole=0.8)
+_RIG_CF = replace(_RIG, arch="cf", pole=0.85)
 
 SHIPPED: dict[str, TrainConfig] = {"clean": _CLEAN, "rig": _RIG}
+CF: dict[str, TrainConfig] = {"clean": replace(_CLEAN, arch="cf"), "rig": _RIG_CF}
 
 
 def recipes(preset: str) -> list[Recipe]:
@@ -38,7 +41,7 @@ def recipes(preset: str) -> list[Recipe]:
     base = SHIPPED[preset]
     return [
         Recipe("nn_ff", base),
-        Recipe("nn_cf", replace(base, arch="cf")),
+        Recipe("nn_cf", CF[preset]),
         Recipe("linear", replace(base, arch="linear")),
         Recipe("nn_ff_opt", base, prune_from="nn_ff"),
     ]
