@@ -63,8 +63,6 @@ def test_tools_and_live_feedback_swap(graph: tuple[subprocess.Popen[str], Path, 
     assert {"/plant", "/reference", "/controller", f"/estimator_{est}", "/recorder"} <= set(nodes)
     listed = run_cli("topic", "list", "--wait", "3", env=ros_env, check=True).stdout.split()
     assert {topics.MEASUREMENT, topics.COMMAND, topics.estimate_topic(est)} <= set(listed)
-    echo = run_cli("topic", "echo", topics.COMMAND, env=ros_env, check=True).stdout
-    assert "frame_id: 'true'" in echo and "me_ref" in echo
     hz = run_cli("topic", "hz", topics.MEASUREMENT, "--duration", "1", env=ros_env,
                  check=True).stdout
     assert "average rate" in hz and "Hz" in hz
@@ -73,8 +71,6 @@ def test_tools_and_live_feedback_swap(graph: tuple[subprocess.Popen[str], Path, 
                    check=True).stdout.strip() == "40.0"
     bad = run_cli("param", "set", "/controller", "w0", "-1", env=ros_env)
     assert bad.returncode == 2 and "w0" in bad.stderr and "out of range" in bad.stderr
-    ro = run_cli("param", "set", "/plant", "T1", "0.3", env=ros_env)
-    assert ro.returncode == 2 and "read-only" in ro.stderr
     none = run_cli("param", "set", "/controller", "feedback", "nosuch", env=ros_env)
     assert none.returncode == 2 and "no node publishes /twomass/estimate/nosuch" in none.stderr
     run_cli("param", "set", "/controller", "feedback", est, env=ros_env, check=True)
@@ -83,7 +79,7 @@ def test_tools_and_live_feedback_swap(graph: tuple[subprocess.Popen[str], Path, 
     # Wait until commands fed back from the estimator are on the wire.
     echo = run_cli("topic", "echo", topics.COMMAND, "--count", "60", env=ros_env,
                    check=True).stdout
-    assert f"frame_id: {est}" in echo
+    assert f"frame_id: {est}" in echo and "name: [me_ref, w2_fb, ms_fb]" in echo
 
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)

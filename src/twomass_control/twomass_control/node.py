@@ -55,6 +55,8 @@ class ControllerNode(SampleNode):
         self.add_on_set_parameters_callback(self._on_set)
         self._pending_fb: str | None = None
         self.ctrl = SpeedController(self.params.cfg, feedbacks=self.feedback != "none")
+        # Load the JIT kernel now, not in the first real-time period.
+        SpeedController(self.params.cfg).step(0.0, 0.0, 0.0, 0.0)
 
         self._ref = JointStateReader(topics.REFERENCE_NAMES, topics.REFERENCE)
         self._meas = JointStateReader(("w1",), topics.MEASUREMENT)

@@ -1,7 +1,7 @@
 """``twomass-plant``: the drive, its load machine and encoders as a ROS 2 node.
 
-Lockstep (default): the plant owns simulated time. It publishes /clock(t_k), then
-/twomass/measurement(k) and /twomass/state(k), and advances to t_k+1 only once the
+Lockstep (default): the plant owns simulated time. It publishes
+/twomass/measurement(k), /clock(t_k) and /twomass/state(k), and advances to t_k+1 only once the
 controller's /twomass/command stamped t_k has arrived, so a run is deterministic and
 equals ``twomass simulate`` sample for sample. ``rate`` paces it to a real-time factor
 (0: as fast as the graph allows). Real-time: it advances every Ts of wall-clock time
@@ -66,6 +66,10 @@ class PlantNode(SampleNode):
         self.add_on_set_parameters_callback(self._on_set)
 
         self.plant = Plant(p)
+        # Load the JIT kernels now, not in the first real-time period.
+        scratch = Plant(p)
+        scratch.outputs()
+        scratch.advance(0.0)
         self.k = 0  # current sample
         self.me_ref = 0.0  # p.u., newest command (held in real-time mode)
         self._pending: float | None = None  # lockstep: command of sample k, not yet applied
@@ -107,9 +111,10 @@ class PlantNode(SampleNode):
             self.finish(1, f"plant state is not finite at t = {self.k * self.Ts:.4f} s")
             return
         t_ns = self.k * self.Ts_ns
+        # Measurement first: the estimators on its path have the most work to do.
+        self._meas.publish(self._meas_codec.encode_one(t_ns, m))  # type: ignore[arg-type]
         if self._clock_pub is not None:
             self._clock_pub.publish(clock_bytes(t_ns))  # type: ignore[arg-type]
-        self._meas.publish(self._meas_codec.encode_one(t_ns, m))  # type: ignore[arg-type]
         self._state.publish(self._state_codec.encode_one(  # type: ignore[arg-type]
             t_ns, tuple(float(v) for v in st)))
         self._t_sent = time.monotonic()
