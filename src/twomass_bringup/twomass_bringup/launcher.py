@@ -13,6 +13,7 @@ import contextlib
 import ctypes
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -330,6 +331,10 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
             res.message = (f"recorder {rec[0].spec.fqn} ended with "
                            f"{_exit_text(rec[0].popen.returncode)}: {rec[0].tail()}")
         g.close_node()
+        if res.code == 0:
+            # Logs are kept only when something went wrong.
+            shutil.rmtree(run_dir, ignore_errors=True)
+            res.logs = None
 
 
 def _died(res: LaunchResult, g: _Graph, d: _Proc, when: str) -> LaunchResult:
