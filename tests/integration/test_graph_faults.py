@@ -98,7 +98,8 @@ def test_two_graphs_on_two_domains_do_not_see_each_other(tmp_path: Path) -> None
 
 
 def test_bad_input_is_one_line_and_exit_2(ros_env: dict[str, str], tmp_path: Path) -> None:
-    """An unknown estimator, graph file or feedback is refused before anything starts."""
+    """An unknown estimator, a missing graph file, a negative rate or an impossible domain id
+    is refused before anything starts."""
     for args, words in (
             (["--estimators", "nosuch"], "unknown estimator 'nosuch'"),
             (["--graph", str(tmp_path / "missing.yaml")], "graph file"),
@@ -107,3 +108,5 @@ def test_bad_input_is_one_line_and_exit_2(ros_env: dict[str, str], tmp_path: Pat
         assert res.returncode == 2, res.stderr
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("twomass: error:") and words in lines[0]
+    res = run_cli("launch", "--scenario", "step", env={**ros_env, "ROS_DOMAIN_ID": "240"})
+    assert res.returncode == 2 and "ROS_DOMAIN_ID='240'" in res.stderr

@@ -13,6 +13,7 @@ import contextlib
 import ctypes
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -254,6 +255,9 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
     from twomass_common.ros.qos import LATCHED_QOS
 
     out = say or (lambda s: print(f"twomass launch: {s}", flush=True))
+    dom = os.environ.get("ROS_DOMAIN_ID", "0")
+    if not (dom.isdigit() and 0 <= int(dom) <= 232):
+        raise ConfigError(f"ROS_DOMAIN_ID={dom!r}: expected an integer from 0 to 232")
     spec = graphs.load_graph(graph)
     if record is not None and Path(record).exists():
         raise ConfigError(f"output bag '{record}' already exists (expected a new folder)")
@@ -304,7 +308,9 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
             d = g.dead()
             if d is not None:
                 if d.spec.fqn == plant_fqn and d.popen.returncode == 0:
-                    res.wall = time.perf_counter() - t_start
+                    # The plant's own figure leaves out process exit and polling here.
+                    m = re.search(r"simulated in ([\d.]+) s", d.tail(5))
+                    res.wall = float(m.group(1)) if m else time.perf_counter() - t_start
                     break
                 return _died(res, g, d, f"at {time.perf_counter() - t_start:.2f} s")
             g.spin(0.05)
