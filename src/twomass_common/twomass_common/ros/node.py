@@ -9,6 +9,7 @@ jitter and missed deadlines on /diagnostics once a second.
 from __future__ import annotations
 
 import contextlib
+import gc
 import time
 from collections.abc import Callable
 from typing import Any
@@ -77,6 +78,8 @@ class SampleNode(Node):
         if self.realtime:
             self.monitor = PeriodMonitor(Ts)
             self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+            # The first publish of a type sets up its conversion: not in a period.
+            self.publish_diagnostics()
 
     def follow_sample_time(self) -> None:
         """With use_sim_time in lockstep, take sim time from the samples this node receives.
@@ -164,6 +167,11 @@ class SampleNode(Node):
 
     def spin(self, executor: Executor) -> int:
         """Spin until ``finish``; in real-time mode step on the wall-clock schedule."""
+        # A full collection scans every object of rclpy, numpy and numba (~25 ms here,
+        # far more on a busy machine): freeze what exists so the run's collections
+        # only look at what the run allocates.
+        gc.collect()
+        gc.freeze()
         while self.exit_code is None:
             now = time.perf_counter()
             if self._rt_t0 is not None:

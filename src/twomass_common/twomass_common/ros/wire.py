@@ -45,6 +45,9 @@ class JointStateReader:
         self._layouts: dict[int, list[tuple[JointStateCodec, bytes, struct.Struct,
                                             tuple[int, ...]]]] = {}
         self.frame_id = ""
+        # The first deserialisation of a type generates rosbags' code for it (~0.2 s):
+        # pay that now, and know the plain layout (empty frame_id) from the start.
+        self._learn(JointStateCodec(self.names).encode_one(0, [0.0] * len(self.names)))
 
     def _learn(self, raw: bytes) -> tuple[JointStateCodec, bytes, struct.Struct,
                                           tuple[int, ...]]:
