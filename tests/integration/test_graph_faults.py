@@ -69,7 +69,12 @@ def test_killed_node_is_named_the_rest_stopped_the_bag_readable(
     run = read_run(bag)
     n = run.counts[topics.STATE]
     assert 0 < n < 20000
-    assert run.counts[topics.COMMAND] in (n - 1, n)
+    # What was recorded is the run up to the kill, without gaps; the killed controller's
+    # last commands may be lost with it (SIGKILL leaves no time to deliver them).
+    for t in (topics.STATE, topics.COMMAND):
+        stamps = run.topic(t).t_ns.tolist()
+        assert stamps == list(range(0, len(stamps) * 1_000_000, 1_000_000)), t
+    assert n - 50 < run.counts[topics.COMMAND] <= n
 
 
 def test_two_graphs_on_two_domains_do_not_see_each_other(tmp_path: Path) -> None:
