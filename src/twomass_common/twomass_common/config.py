@@ -13,8 +13,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
-import yaml
-
 from twomass_common.errors import ConfigError
 
 __all__ = [
@@ -127,6 +125,8 @@ def to_dict(cfg: Any) -> dict[str, Any]:
 
 def parse_assignments(items: list[str]) -> dict[str, dict[str, Any]]:
     """Parse ``section.name=value`` strings into {section: {name: value}}; values as YAML."""
+    import yaml  # here, not at the top: most runs never parse YAML and it costs start-up
+
     out: dict[str, dict[str, Any]] = {}
     for item in items:
         key, sep, raw = item.partition("=")
@@ -145,6 +145,8 @@ def parse_assignments(items: list[str]) -> dict[str, dict[str, Any]]:
 
 def load_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
     """Read a YAML file that must hold a mapping; any problem is one ConfigError line."""
+    import yaml
+
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")

@@ -10,12 +10,15 @@ to the one-message-at-a-time path when they are not there.
 
 from __future__ import annotations
 
+import struct
+from collections import defaultdict
 from collections.abc import Sequence
+from io import BytesIO
 
 import numpy as np
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import Writer
-from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 
 __all__ = ["supported", "write_samples"]
 
@@ -28,7 +31,46 @@ def supported(writer: Writer) -> bool:
     st = getattr(writer, "storage", None)
     return (isinstance(st, McapWriter) and hasattr(st, "chunk") and hasattr(st, "close_chunk")
             and hasattr(st.chunk, "bio") and hasattr(st.chunk, "msgs")
+            and hasattr(st, "chunks") and hasattr(st, "compressor")
             and hasattr(writer, "counts"))
+
+
+def _record(op: int, body: bytes) -> bytes:
+    return bytes([op]) + struct.pack("<Q", len(body)) + body
+
+
+def _close_chunk(st: McapWriter) -> None:
+    """``McapWriter.close_chunk`` with the message indexes packed by numpy.
+
+    The records are byte for byte what rosbags writes (Chunk, Message Index, and the
+    Chunk Index kept for the summary); only the per-message Python loop is gone.
+    """
+    chunk = st.chunk
+    data = chunk.bio.getvalue()
+    compressed = st.compressor(data)
+    comp = st.compression.encode()
+    body = (struct.pack("<QQQI", chunk.message_start_time, chunk.message_end_time, len(data), 0)
+            + struct.pack("<I", len(comp)) + comp + struct.pack("<Q", len(compressed))
+            + compressed)
+    chunk_start = st.bio.tell()
+    st.bio.write(_record(0x06, body))
+    chunk_end = st.bio.tell()
+    offsets: list[tuple[int, int]] = []
+    for cid, msgs in chunk.msgs.items():
+        offsets.append((cid, st.bio.tell()))
+        entries = np.asarray(msgs, dtype="<u8").reshape(-1, 2)
+        st.bio.write(_record(0x07, struct.pack("<HI", cid, entries.size * 8)
+                             + entries.tobytes()))
+    index = BytesIO()
+    index.write(struct.pack("<QQQQI", chunk.message_start_time, chunk.message_end_time,
+                            chunk_start, chunk_end - chunk_start, len(offsets) * 10))
+    for cid, offset in offsets:
+        index.write(struct.pack("<HQ", cid, offset))
+    index.write(struct.pack("<Q", st.bio.tell() - chunk_end))
+    index.write(struct.pack("<I", len(comp)) + comp)
+    index.write(struct.pack("<QQ", len(compressed), len(data)))
+    st.chunks.append(index)
+    st.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
 
 
 def write_samples(writer: Writer, conns: Sequence[Connection], t_ns: np.ndarray,
@@ -69,7 +111,7 @@ def write_samples(writer: Writer, conns: Sequence[Connection], t_ns: np.ndarray,
         chunk.message_start_time = min(chunk.message_start_time, times[a])
         chunk.message_end_time = max(chunk.message_end_time, times[b - 1])
         if chunk.bio.tell() > _CHUNK_BYTES:
-            st.close_chunk()
+            _close_chunk(st)
     st.message_start_time = min(st.message_start_time, times[0])
     st.message_end_time = max(st.message_end_time, times[-1])
     for conn in conns:
