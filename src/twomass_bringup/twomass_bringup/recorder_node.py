@@ -9,9 +9,10 @@ SIGINT or SIGTERM closes the bag; the message count per topic goes to stdout.
 from __future__ import annotations
 
 import importlib
+import struct
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
@@ -31,6 +32,10 @@ __all__ = ["RecorderNode", "main", "message_class"]
 # Infrastructure topics every node has; recorded only when asked for by name.
 _SKIPPED = ("/rosout", "/parameter_events")
 _DEPTH = 1000  # messages a subscription may queue while the bag flushes
+# Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
+_STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
+                          "diagnostic_msgs/msg/DiagnosticArray"})
+_STAMP = struct.Struct("<iI")
 
 
 def message_class(msgtype: str) -> Any:
@@ -87,14 +92,30 @@ class RecorderNode(Node):
         self._subs: dict[str, Any] = {}
         self._warned: set[str] = set()
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._stamp_ns = 0
+        if self._sim_time:
+            # Sim time comes from the recorded messages' own stamps (every sample topic
+            # carries t_k), not from rclpy's /clock subscription: one DDS delivery and
+            # one Python callback less per sample on a graph that is CPU bound.
+            self._time_source.detach_node()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Wall-clock timers: with use_sim_time and no /clock yet, sim timers never fire.
         self.create_timer(discovery, self._discover, clock=steady)
         self.create_timer(min(flush / 2, 0.25), self.bag.poll, clock=steady)
         self._discover()
 
-    def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds if self._sim_time else time.time_ns()
+    def _log_time(self, msgtype: str) -> Callable[[bytes], int]:
+        """Log time of a message: wall clock, or on sim time its stamp (else the last one)."""
+        if not self._sim_time:
+            return lambda raw: time.time_ns()
+        if msgtype not in _STAMP_FIRST:
+            return lambda raw: self._stamp_ns
+
+        def stamp(raw: bytes) -> int:
+            sec, nsec = _STAMP.unpack_from(raw, 4)  # after the 4-byte CDR header
+            self._stamp_ns = max(self._stamp_ns, sec * 1_000_000_000 + nsec)
+            return self._stamp_ns
+        return stamp
 
     def _discover(self) -> None:
         """Subscribe to topics that appeared since the last look."""
@@ -125,10 +146,10 @@ class RecorderNode(Node):
             return
         self.bag.add(topic, msgtype, qos=[_offered_qos(p) for p in pubs],
                      type_hash=_type_hash(pubs[0]))
-        write, now = self.bag.write, self._now_ns
+        write, now = self.bag.write, self._log_time(msgtype)
 
         def on_message(raw: bytes) -> None:
-            write(topic, now(), raw)
+            write(topic, now(raw), raw)
 
         self._subs[topic] = self.create_subscription(
             cls, topic, on_message, _subscription_qos(pubs), raw=True)
