@@ -135,5 +135,8 @@ def test_play_then_record_gives_same_messages(tmp_path: Path, ros_env: dict[str,
         # real time (span x2) or no pacing at all (span ~0) would fail them.
         span_a, span_b = ta[-1] - ta[0], tb[-1] - tb[0]
         assert 0.8 * span_a / rate < span_b < 1.25 * span_a / rate
-        scale, _ = np.polyfit(ta - ta[0], tb - tb[0], 1)
+        # The pace over windows of 200 messages: the median is what the player held,
+        # whatever a start-up burst or a stall on the loaded machine did to a few windows.
+        w = 200
+        scale = float(np.median((tb[w:] - tb[:-w]) / (ta[w:] - ta[:-w])))
         assert scale == pytest.approx(1 / rate, rel=0.15)
