@@ -3,8 +3,9 @@
 Lockstep at Ts = 1 ms with plant + reference + controller + two estimator nodes (one of
 them feeding the controller) + recorder, each its own process. Prints
 
-1. the real-time factor of the lockstep run (and without the recorder, and without
-   sim time, to show what each costs);
+1. the real-time factor of the lockstep run (and without the recorder, with the
+   critical path in one process (``--graph fast``), and without sim time, to show what
+   each costs);
 2. the latency of each hop, from a probe process that stamps every message's arrival
    with the system-wide monotonic clock (so the differences between topics are the
    hops; the probe itself adds one subscriber to each topic);
@@ -118,7 +119,10 @@ def main() -> None:
     print(f"load average before: {_load()} (2 cores)")
 
     print("\n1. lockstep real-time factor")
-    for tag, kw in (("full graph", {}), ("without recorder", {"record": False})):
+    # "graph fast": plant, reference, controller and the fed-back estimator share one
+    # process (ros_ws/graphs/fast.yaml), the rest as in the full graph.
+    for tag, kw in (("full graph", {}), ("without recorder", {"record": False}),
+                    ("graph fast (shared process)", {"graph": "fast"})):
         res = _launch(args.scenario, ests, work, tag.replace(" ", "_"), **kw)  # type: ignore[arg-type]
         print(f"   {tag:28s} {res.rtf:5.2f}x real time ({res.samples} samples in "
               f"{res.wall:.2f} s)  load {_load()}")

@@ -27,7 +27,11 @@ __all__ = ["ROLES", "GraphSpec", "NodeLaunch", "NodeSpec", "find_graph", "load_g
 ROLES = ("plant", "reference", "controller", "estimator", "recorder", "other")
 MODES = ("lockstep", "realtime")
 _NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-_NODE_KEYS = {"executable", "role", "parameters", "remap", "namespace", "args"}
+_NODE_KEYS = {"executable", "role", "parameters", "remap", "namespace", "args", "process",
+              "feedback_process"}
+# Console scripts whose nodes ``twomass-nodes`` can host in a shared process
+# (twomass_bringup.nodes_host.HOSTABLE; not imported here: that pulls in rclpy).
+HOSTABLE = ("twomass-plant", "twomass-reference", "twomass-controller", "twomass-estimator")
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,8 @@ class NodeSpec:
     remap: Mapping[str, str] = field(default_factory=dict)
     namespace: str = ""
     args: tuple[str, ...] = ()
+    process: str = ""  # shared process (twomass-nodes) of this name; "": its own process
+    feedback_process: str = ""  # estimator role: the process of the fed-back estimator
 
 
 @dataclass(frozen=True)
@@ -66,6 +72,7 @@ class NodeLaunch:
     args: tuple[str, ...]
     publishes: list[str]
     subscribes: list[str]
+    process: str = ""  # name of the shared process it runs in; "": its own process
 
     @property
     def fqn(self) -> str:
@@ -78,7 +85,11 @@ class NodeLaunch:
         exe = self.executable
         if os.sep not in exe and (bin_dir / exe).exists():
             exe = str(bin_dir / exe)
-        out = [exe, *self.args, "--ros-args", "-r", f"__node:={self.name}"]
+        return [exe, *self.args, *self.ros_args(params_file)]
+
+    def ros_args(self, params_file: Path) -> list[str]:
+        """``--ros-args -r __node:=.. [-r __ns:=..] --params-file .. -r a:=b``."""
+        out = ["--ros-args", "-r", f"__node:={self.name}"]
         if self.namespace not in ("", "/"):
             out += ["-r", f"__ns:={self.namespace}"]
         out += ["--params-file", str(params_file)]
@@ -155,11 +166,29 @@ def load_graph(name_or_path: str) -> GraphSpec:
         args = body.get("args") or []
         if not isinstance(args, list):
             raise ConfigError(f"{w}: 'args' must be a list of strings")
+        process = str(body.get("process") or "")
+        fb_process = str(body.get("feedback_process") or "")
+        if fb_process and role != "estimator":
+            raise ConfigError(f"{w}: 'feedback_process' is for role estimator only")
+        for key, value in (("process", process), ("feedback_process", fb_process)):
+            if not value:
+                continue
+            # Shared processes host the sample nodes only; the recorder must outlive the
+            # plant (it is stopped last), so it never shares the plant's process.
+            if not _NODE_NAME.match(value):
+                raise ConfigError(f"{w}: {key} {value!r}: a process name is letters, "
+                                  "digits and _")
+            if exe not in HOSTABLE:
+                raise ConfigError(f"{w}: {key!r} needs one of the executables "
+                                  f"{', '.join(HOSTABLE)} (got {exe!r})")
+            if args:
+                raise ConfigError(f"{w}: a node in a shared process takes no 'args'")
         nodes.append(NodeSpec(str(name), exe, role, _str_map(body.get("parameters"),
                                                              f"{w}: parameters"),
                               {str(k): str(v) for k, v in _str_map(body.get("remap"),
                                                                    f"{w}: remap").items()},
-                              str(body.get("namespace", "")), tuple(str(a) for a in args)))
+                              str(body.get("namespace", "")), tuple(str(a) for a in args),
+                              process, fb_process))
     roles = [n.role for n in nodes]
     for need in ("plant", "controller"):
         if need not in roles:
@@ -264,9 +293,13 @@ def plan(graph: GraphSpec, cfg: RunConfig, *, scenario: str, mode: str = "lockst
                                   storage=storage)
             params.update(spec.parameters)
             pubs, subs = _endpoints(spec.role, cfg, mode, est, spec.remap)
+            # Only the fed-back estimator is on the lockstep's critical path: it may share
+            # the controller's process while the others keep theirs.
+            process = (spec.feedback_process if est and est == cfg.feedback
+                       and spec.feedback_process else spec.process)
             out.append(NodeLaunch(name, spec.namespace or graph.namespace, spec.role,
                                   spec.executable, params, dict(spec.remap), spec.args,
-                                  pubs, subs))
+                                  pubs, subs, process))
     names = [n.fqn for n in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

@@ -1,5 +1,9 @@
 """The launcher: every node of a graph as its own process, one run from start to end.
 
+A graph file may put several nodes into one shared process (``process: NAME``, run by
+``twomass-nodes``); such a process counts as all of its nodes: it is named with them,
+and it holds the plant, its exit 0 ends the run.
+
 Sequence: start the processes; wait until every node is up and has published and
 subscribed what its role needs (so no first sample is lost); publish the run record
 latched on /twomass/run_info; set the plant's ``running`` parameter; watch the
@@ -50,7 +54,7 @@ class LaunchResult:
     samples: int  # samples of the scenario
     wall: float  # s from the start of the run to the plant's end
     message: str = ""
-    failed: str = ""  # fully qualified name of the node that died, "" if none
+    failed: str = ""  # node that died (a shared process: its nodes, ", "), "" if none
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
     logs: Path | None = None
     pids: dict[str, int] = field(default_factory=dict)
@@ -71,9 +75,22 @@ def _die_with_parent() -> None:
 
 @dataclass
 class _Proc:
-    spec: NodeLaunch
+    spec: NodeLaunch  # its node; a shared process: its plant, if any, else its first node
     popen: subprocess.Popen[bytes]
     log: Path
+    members: list[NodeLaunch] = field(default_factory=list)  # a shared process: its nodes
+
+    @property
+    def fqns(self) -> list[str]:
+        """The nodes this process runs."""
+        return [m.fqn for m in self.members] or [self.spec.fqn]
+
+    @property
+    def label(self) -> str:
+        """How messages name it: ``node /plant`` or ``process fast (nodes /plant, ...)``."""
+        if not self.members:
+            return f"node {self.spec.fqn}"
+        return f"process {self.spec.process} (nodes {', '.join(self.fqns)})"
 
     def tail(self, n: int = 3) -> str:
         """The last ``n`` non-empty lines of the node's output."""
@@ -118,37 +135,62 @@ class _Graph:
     # -- processes --------------------------------------------------------------------
 
     def start(self) -> None:
-        """Start every node process (own session: the launcher decides the stop order)."""
+        """Start every node process (own session: the launcher decides the stop order).
+
+        The nodes of a shared process start together, where its first node is listed.
+        """
         bin_dir = Path(sys.executable).parent
+        pfiles: dict[str, Path] = {}
         for spec in self.nodes:
-            pfile = self.run_dir / f"{spec.name}.params.yaml"
+            pfile = pfiles[spec.fqn] = self.run_dir / f"{spec.name}.params.yaml"
             pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": spec.parameters}},
                                             sort_keys=False))
-            log = self.run_dir / f"{spec.name}.log"
-            argv = spec.argv(pfile, bin_dir)
-            fh: IO[bytes] = open(log, "wb")  # noqa: SIM115  (the child keeps it)
-            try:
-                popen = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
-                                         stdin=subprocess.DEVNULL, start_new_session=True,
-                                         preexec_fn=_die_with_parent)
-            except OSError as exc:
-                fh.close()
-                raise ConfigError(f"node {spec.fqn}: cannot start {argv[0]!r} "
-                                  f"({exc.strerror})") from None
+        started: set[str] = set()
+        for spec in self.nodes:
+            if not spec.process:
+                argv = spec.argv(pfiles[spec.fqn], bin_dir)
+                p = self._popen(argv, self.run_dir / f"{spec.name}.log", spec, [],
+                                f"node {spec.fqn}")
+                self.say(f"started {spec.fqn} ({Path(argv[0]).name}, pid {p.popen.pid})")
+            elif spec.process not in started:
+                started.add(spec.process)
+                members = [m for m in self.nodes if m.process == spec.process]
+                argv = [str(bin_dir / "twomass-nodes")]
+                for m in members:
+                    argv += ["--node", Path(m.executable).name, *m.ros_args(pfiles[m.fqn])]
+                main = next((m for m in members if m.role == "plant"), members[0])
+                p = self._popen(argv, self.run_dir / f"process_{spec.process}.log", main,
+                                members, f"process {spec.process}")
+                self.say(f"started {', '.join(p.fqns)} (process {spec.process}, "
+                         f"twomass-nodes, pid {p.popen.pid})")
+
+    def _popen(self, argv: list[str], log: Path, spec: NodeLaunch,
+               members: list[NodeLaunch], what: str) -> _Proc:
+        """Start one process with its output in ``log``; ``what`` names it on failure."""
+        fh: IO[bytes] = open(log, "wb")  # noqa: SIM115  (the child keeps it)
+        try:
+            popen = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True,
+                                     preexec_fn=_die_with_parent)
+        except OSError as exc:
+            raise ConfigError(f"{what}: cannot start {argv[0]!r} ({exc.strerror})") from None
+        finally:
             fh.close()
-            self.procs.append(_Proc(spec, popen, log))
-            self.say(f"started {spec.fqn} ({Path(argv[0]).name}, pid {popen.pid})")
+        proc = _Proc(spec, popen, log, members)
+        self.procs.append(proc)
+        return proc
 
     def dead(self, allow: str = "") -> _Proc | None:
         """The first process that has exited (other than the one named ``allow``)."""
         for p in self.procs:
-            if p.spec.fqn != allow and p.popen.poll() is not None:
+            if allow not in p.fqns and p.popen.poll() is not None:
                 return p
         return None
 
     def proc(self, role: str) -> _Proc:
         """The (first) process of a role."""
-        return next(p for p in self.procs if p.spec.role == role)
+        return next(p for p in self.procs
+                    if any(m.role == role for m in p.members or [p.spec]))
 
     def stop(self) -> list[str]:
         """SIGINT every node still running, the recorder last; kill what does not exit."""
@@ -282,7 +324,7 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
         # Created first: a recorder subscribes to a topic once it sees its publisher.
         pub = g.node.create_publisher(String, topics.RUN_INFO, LATCHED_QOS)
         g.start()
-        res.pids = {p.spec.fqn: p.popen.pid for p in g.procs}
+        res.pids = {fqn: p.popen.pid for p in g.procs for fqn in p.fqns}
         # 1. every node up and connected
         end = time.monotonic() + ready_timeout
         while missing := g.missing():
@@ -307,9 +349,9 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
         while True:
             d = g.dead()
             if d is not None:
-                if d.spec.fqn == plant_fqn and d.popen.returncode == 0:
+                if plant_fqn in d.fqns and d.popen.returncode == 0:
                     # The plant's own figure leaves out process exit and polling here.
-                    m = re.search(r"simulated in ([\d.]+) s", d.tail(5))
+                    m = re.search(r"simulated in ([\d.]+) s", d.tail(20))
                     res.wall = float(m.group(1)) if m else time.perf_counter() - t_start
                     break
                 return _died(res, g, d, f"at {time.perf_counter() - t_start:.2f} s")
@@ -346,8 +388,8 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
 def _died(res: LaunchResult, g: _Graph, d: _Proc, when: str) -> LaunchResult:
     """Fill ``res`` for a node that exited before the run was complete."""
     res.code = 1
-    res.failed = d.spec.fqn
+    res.failed = ", ".join(d.fqns)
     tail = d.tail()
-    res.message = (f"node {d.spec.fqn} died ({_exit_text(d.popen.returncode or 0)}) {when}; "
+    res.message = (f"{d.label} died ({_exit_text(d.popen.returncode or 0)}) {when}; "
                    f"stopped the others{': ' + tail if tail else ''}")
     return res

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import re
 import sys
+from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
@@ -37,9 +38,9 @@ _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 class ControllerNode(SampleNode):
     """Speed controller (eqs. 5-9): me_ref from w_ref, w1 and the fed-back w2, ms."""
 
-    def __init__(self) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         """Declare the parameters, build the controller, wire the topics."""
-        super().__init__("controller")
+        super().__init__("controller", **kwargs)  # kwargs: rclpy Node options (twomass-nodes)
         scen = scenarios.load(declare_value(
             self, "scenario", "closed_loop", "built-in scenario or scenario YAML file whose "
             "controller defaults (w0, xi) apply", read_only=True))

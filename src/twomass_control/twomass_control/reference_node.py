@@ -8,6 +8,7 @@ Past the scenario's end the last value holds.
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
@@ -25,9 +26,9 @@ __all__ = ["ReferenceNode", "main"]
 class ReferenceNode(SampleNode):
     """Speed reference generator: the scenario's w_ref at each sample."""
 
-    def __init__(self) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         """Declare scenario and Ts, compute the reference, wire the topics."""
-        super().__init__("reference")
+        super().__init__("reference", **kwargs)  # kwargs: rclpy Node options (twomass-nodes)
         scen = scenarios.load(declare_value(
             self, "scenario", "closed_loop", "built-in scenario or scenario YAML file whose "
             "w_ref is played", read_only=True))

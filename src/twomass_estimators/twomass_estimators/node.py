@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import Any
 
 from twomass_common import topics
 from twomass_common.jointstate import JointStateCodec
@@ -25,9 +26,9 @@ __all__ = ["EstimatorNode", "main"]
 class EstimatorNode(SampleNode):
     """Estimates (w2, ms) from the measured w1 and me, sample by sample."""
 
-    def __init__(self) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         """Declare the parameters, create the estimator, wire the topics."""
-        super().__init__("estimator")
+        super().__init__("estimator", **kwargs)  # kwargs: rclpy Node options (twomass-nodes)
         name = declare_value(self, "estimator", "", "registered estimator name (e.g. "
                              "nn_ff, kalman)", read_only=True)
         model = declare_value(self, "model", "", "model file of a network (empty: the one "

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
@@ -38,9 +39,9 @@ __all__ = ["PlantNode", "main"]
 class PlantNode(SampleNode):
     """Plant + load machine playing the scenario's mL; publishes what the sensors see."""
 
-    def __init__(self) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         """Declare the parameters, build the plant, wire the topics."""
-        super().__init__("plant")
+        super().__init__("plant", **kwargs)  # kwargs: rclpy Node options (twomass-nodes)
         scen = scenarios.load(declare_value(
             self, "scenario", "closed_loop", "built-in scenario or scenario YAML file whose "
             "load torque mL the load machine plays", read_only=True))

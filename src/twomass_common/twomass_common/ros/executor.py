@@ -23,7 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from twomass_common.errors import TwomassError
 
-__all__ = ["SpinningNode", "make_executor", "run_node", "spin_until"]
+__all__ = ["SpinningNode", "make_executor", "run_node", "run_nodes", "spin_until"]
 
 # Longest a spin_once may block: how quickly a loop notices a flag set outside callbacks.
 IDLE_TIMEOUT = 0.1  # s
@@ -74,12 +74,25 @@ def run_node(factory: Callable[[], SpinningNode], *, prog: str,
     writer that goes away takes its unacknowledged samples (a recorder's last second)
     with it.
     """
-    node: SpinningNode | None = None
+    return run_nodes([factory], lambda nodes, executor: nodes[0].spin(executor),
+                     prog=prog, args=args)
+
+
+def run_nodes(factories: Sequence[Callable[[], SpinningNode]],
+              spin: Callable[[Sequence[SpinningNode], Executor], int], *, prog: str,
+              args: Sequence[str] | None = None) -> int:
+    """``run_node`` for several nodes in one process: one executor, one ``spin`` loop.
+
+    ``spin(nodes, executor)`` runs until the work is done and returns the exit code;
+    a signal asks every node to stop, and every node flushes before shutdown.
+    """
+    nodes: list[SpinningNode] = []
 
     def on_signal(signum: int, frame: object) -> None:
-        if node is None:
+        if not nodes:
             raise KeyboardInterrupt
-        node.request_stop()
+        for node in nodes:
+            node.request_stop()
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
@@ -87,19 +100,23 @@ def run_node(factory: Callable[[], SpinningNode], *, prog: str,
                signal_handler_options=SignalHandlerOptions.NO)
     try:
         try:
-            node = factory()
+            for factory in factories:
+                nodes.append(factory())
         except TwomassError as exc:
             print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
             return 2
         executor = make_executor()
-        executor.add_node(node)  # type: ignore[arg-type]
-        code = node.spin(executor)
-        node.flush(FLUSH_TIMEOUT)
+        for node in nodes:
+            executor.add_node(node)  # type: ignore[arg-type]
+        code = spin(nodes, executor)
+        end = time.monotonic() + FLUSH_TIMEOUT
+        for node in nodes:
+            node.flush(max(end - time.monotonic(), 0.0))
         return code
     except (ExternalShutdownException, KeyboardInterrupt):
         return 0
     finally:
-        if node is not None:
+        for node in nodes:
             with contextlib.suppress(Exception):  # the context may be gone already
                 node.destroy_node()
         rclpy.try_shutdown()

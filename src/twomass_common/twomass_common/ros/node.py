@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -29,7 +29,7 @@ from twomass_common.ros.params import declare_value
 from twomass_common.ros.qos import DIAGNOSTICS_QOS, SAMPLE_QOS
 from twomass_common.ros.timing import PeriodMonitor, PeriodSummary
 
-__all__ = ["DIAGNOSTICS", "MODES", "SampleNode", "summary_values"]
+__all__ = ["DIAGNOSTICS", "MODES", "SampleNode", "spin_together", "summary_values"]
 
 MODES = ("lockstep", "realtime")
 DIAGNOSTICS = "/diagnostics"
@@ -165,38 +165,60 @@ class SampleNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diag.publish(msg)
 
+    def due_work(self, now: float) -> float:
+        """Do the work due at ``now`` outside callbacks; returns how long spin_once may block.
+
+        0.0 means work was done (a real-time period or a due lockstep poll) and the loop
+        should check again at once, without spinning.
+        """
+        if self._rt_t0 is not None:
+            due = self._rt_t0 + self._rt_k * self.Ts
+            if now >= due:
+                # Whole periods that passed before this step could run are missed.
+                skipped = int((now - due) / self.Ts)
+                self._rt_k += 1 + skipped
+                self.skipped = skipped
+                if self.monitor is not None:
+                    self.monitor.tick(now, skipped)
+                self.on_tick()
+                if now >= self._next_diag:
+                    self._next_diag = now + DIAG_PERIOD
+                    self.publish_diagnostics()
+                return 0.0
+            return min(due - now, IDLE_TIMEOUT)
+        if self.wake_at is not None:
+            if now >= self.wake_at:
+                # Due already: a spin_once with a zero timeout still costs ~0.2 ms.
+                self.poll()
+                return 0.0
+            return min(self.wake_at - now, IDLE_TIMEOUT)
+        return IDLE_TIMEOUT
+
     def spin(self, executor: Executor) -> int:
         """Spin until ``finish``; in real-time mode step on the wall-clock schedule."""
-        # A full collection scans every object of rclpy, numpy and numba (~25 ms here,
-        # far more on a busy machine): freeze what exists so the run's collections
-        # only look at what the run allocates.
-        gc.collect()
-        gc.freeze()
-        while self.exit_code is None:
-            now = time.perf_counter()
-            if self._rt_t0 is not None:
-                due = self._rt_t0 + self._rt_k * self.Ts
-                if now >= due:
-                    # Whole periods that passed before this step could run are missed.
-                    skipped = int((now - due) / self.Ts)
-                    self._rt_k += 1 + skipped
-                    self.skipped = skipped
-                    if self.monitor is not None:
-                        self.monitor.tick(now, skipped)
-                    self.on_tick()
-                    if now >= self._next_diag:
-                        self._next_diag = now + DIAG_PERIOD
-                        self.publish_diagnostics()
-                    continue
-                timeout = min(due - now, IDLE_TIMEOUT)
-            elif self.wake_at is not None:
-                if now >= self.wake_at:
-                    # Due already: a spin_once with a zero timeout still costs ~0.2 ms.
-                    self.poll()
-                    continue
-                timeout = min(self.wake_at - now, IDLE_TIMEOUT)
-            else:
-                timeout = IDLE_TIMEOUT
-            executor.spin_once(timeout_sec=timeout)
-            self.poll()
-        return self.exit_code
+        return spin_together([self], executor)
+
+
+def spin_together(nodes: Sequence[SampleNode], executor: Executor) -> int:
+    """Spin several nodes on one executor until one of them finishes; its exit code.
+
+    The nodes share one loop (``twomass-nodes``): each does its due work, then one
+    ``spin_once`` serves the callbacks of all of them, with the shortest timeout any
+    of them needs. With one node this is exactly that node's own loop. The first
+    non-zero exit code wins, else 0.
+    """
+    # A full collection scans every object of rclpy, numpy and numba (~25 ms here,
+    # far more on a busy machine): freeze what exists so the run's collections
+    # only look at what the run allocates.
+    gc.collect()
+    gc.freeze()
+    while all(n.exit_code is None for n in nodes):
+        now = time.perf_counter()
+        timeout = min(n.due_work(now) for n in nodes)
+        if timeout <= 0.0:
+            continue
+        executor.spin_once(timeout_sec=timeout)
+        for n in nodes:
+            n.poll()
+    codes = [n.exit_code for n in nodes if n.exit_code is not None]
+    return next((c for c in codes if c != 0), 0)
