@@ -48,9 +48,11 @@ def _run(args: argparse.Namespace) -> int:
               f"feedback from {feedback}")
         rc = main(["simulate", *common, "--out", str(out)])
     else:
-        print(f"twomass demo: the node graph (one process per node, lockstep), "
-              f"{args.scenario} on the {args.plant} preset, feedback from {feedback}")
-        rc = main(["launch", *common, "--record", str(out)])
+        print(f"twomass demo: the node graph ({args.graph}, lockstep), {args.scenario} on the "
+              f"{args.plant} preset, feedback from {feedback}")
+        # The `fast` graph keeps the sample loop (plant, reference, controller, fed-back
+        # estimator) in one process: about twice real time on two cores.
+        rc = main(["launch", *common, "--graph", args.graph, "--record", str(out)])
     if rc == 0:
         _summary(out)
     return rc
@@ -64,5 +66,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--feedback", default="", metavar="SOURCE",
                    help="default: nn_ff_opt when shipped, else true")
     p.add_argument("--out", default="out", metavar="DIR", help="folder for the run's bag")
+    p.add_argument("--graph", default="fast", help="graph description (default: fast)")
     p.add_argument("--offline", action="store_true", help="use the offline simulator")
     p.set_defaults(func=_run)

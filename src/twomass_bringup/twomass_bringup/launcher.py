@@ -40,7 +40,7 @@ from twomass_common.scenarios import BUILTIN
 
 __all__ = ["LaunchResult", "run_graph"]
 
-READY_TIMEOUT = 60.0  # s for every process to start and connect (imports, numba, DDS)
+READY_TIMEOUT = 60.0  # s for every process to start and connect (imports, DDS discovery)
 STOP_TIMEOUT = 10.0  # s a node has to exit after SIGINT before it is killed
 RECORDER_DRAIN = 0.5  # s between the last node's exit and stopping the recorder
 SETTLE = 0.3  # s between "every endpoint visible" and the first sample: DDS matching

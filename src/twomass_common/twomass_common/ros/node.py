@@ -207,7 +207,7 @@ def spin_together(nodes: Sequence[SampleNode], executor: Executor) -> int:
     of them needs. With one node this is exactly that node's own loop. The first
     non-zero exit code wins, else 0.
     """
-    # A full collection scans every object of rclpy, numpy and numba (~25 ms here,
+    # A full collection scans every object of rclpy, numpy and scipy (~25 ms here,
     # far more on a busy machine): freeze what exists so the run's collections
     # only look at what the run allocates.
     gc.collect()
