@@ -13,10 +13,11 @@ import sys
 from typing import Any
 
 from twomass_common import topics
+from twomass_common.config import to_dict
 from twomass_common.jointstate import JointStateCodec
 from twomass_common.ros.executor import run_node
 from twomass_common.ros.node import SampleNode
-from twomass_common.ros.params import declare_value
+from twomass_common.ros.params import ConfigParameters, declare_value
 from twomass_common.ros.wire import JointStateReader
 from twomass_estimators import registry
 
@@ -35,11 +36,20 @@ class EstimatorNode(SampleNode):
                               "trained for the preset)", read_only=True)
         preset = declare_value(self, "preset", "rig", "measurement preset of the run",
                                read_only=True)
-        Ts = declare_value(self, "Ts", 0.001, "sampling period (real-time stepping)",
-                           unit="s", lo=1e-6, read_only=True)
+        kind, file = str(name) or "(empty)", str(model) or None
+        # An estimator with a typed config (kalman, luenberger) gets one read-only ROS
+        # parameter per field, described and range-checked, overridable with -p.
+        cfg = registry.config_of(kind, preset=str(preset), model=file)
+        options = {}
+        if cfg is not None:
+            options = to_dict(ConfigParameters(self, cfg, kind, read_only=True).cfg)
+        self.est = registry.create(kind, preset=str(preset), model=file, **options)
+        # The sampling period: the config's own field where it has one (its model is
+        # discretised at it), else a parameter of the node (real-time stepping).
+        Ts = options.get("Ts") or declare_value(
+            self, "Ts", 0.001, "sampling period (real-time stepping)", unit="s", lo=1e-6,
+            read_only=True)
         self.set_period(float(Ts))
-        self.est = registry.create(str(name) or "(empty)", preset=str(preset),
-                                   model=str(model) or None)
         self.est.reset()
         self.topic = topics.estimate_topic(self.est.name)
         self._codec = JointStateCodec(topics.ESTIMATE_NAMES)

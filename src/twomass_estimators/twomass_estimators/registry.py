@@ -8,20 +8,34 @@ measurements is chosen unless a model file is given.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from twomass_common.errors import ConfigError
 from twomass_estimators.base import Estimator
 
-__all__ = ["Factory", "available", "create", "register"]
+__all__ = ["ConfigFactory", "Factory", "available", "config_of", "create", "register"]
 
 Factory = Callable[..., Estimator]
+# (preset, model, **options) -> the estimator's typed config dataclass, for estimators
+# whose settings are one config (the node declares its fields as ROS parameters).
+ConfigFactory = Callable[..., Any]
 _FACTORIES: dict[str, Factory] = {}
+_CONFIGS: dict[str, ConfigFactory] = {}
 _LOADED = False
 
 
-def register(name: str, factory: Factory) -> None:
-    """Make an estimator available under ``name``."""
+def register(name: str, factory: Factory, *, config: ConfigFactory | None = None) -> None:
+    """Make an estimator available under ``name`` (with its config builder, if it has one)."""
     _FACTORIES[name] = factory
+    if config is not None:
+        _CONFIGS[name] = config
+
+
+def config_of(name: str, *, preset: str = "rig", model: str | None = None) -> Any | None:
+    """The default config of estimator ``name`` for ``preset`` and ``model``, or None."""
+    _load_builtin()
+    build = _CONFIGS.get(name)
+    return None if build is None else build(preset=preset, model=model)
 
 
 def _load_builtin() -> None:

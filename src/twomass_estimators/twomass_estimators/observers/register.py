@@ -63,5 +63,14 @@ def luenberger(*, preset: str = "rig", model: str | None = None,
         luenberger_config(preset, **_options("luenberger", model, options)))
 
 
-registry.register("kalman", kalman)
-registry.register("luenberger", luenberger)
+def _kalman_defaults(*, preset: str = "rig", model: str | None = None) -> KalmanConfig:
+    return kalman_config(preset, **_options("kalman", model, {}))
+
+
+def _luenberger_defaults(*, preset: str = "rig",
+                         model: str | None = None) -> LuenbergerConfig:
+    return luenberger_config(preset, **_options("luenberger", model, {}))
+
+
+registry.register("kalman", kalman, config=_kalman_defaults)
+registry.register("luenberger", luenberger, config=_luenberger_defaults)
