@@ -6,10 +6,10 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from tests.conftest import run_cli
+from tests.integration.samples import assert_same_samples
 from twomass_common import topics
 from twomass_common.bagio import read_run, sample_table
 
@@ -114,12 +114,6 @@ def test_lockstep_graph_equals_offline_simulation(ros_env: dict[str, str], tmp_p
             assert g.topic(topic).t_ns.tolist() == want, topic
     assert g.info["source"] == "launch" and g.info["feedback"] == (est or "true")
     tg, ts = sample_table(g), sample_table(s)
-    assert set(tg) == set(ts)
-    for col, ref in ts.items():
-        if col == "feedback":
-            assert list(tg[col]) == list(ref)
-        else:
-            np.testing.assert_allclose(np.asarray(tg[col]), np.asarray(ref), rtol=0,
-                                       atol=1e-9, err_msg=col)
+    assert_same_samples(tg, ts)
     # The run did something: the load speed follows the step.
     assert abs(ts["w2"][-1] - 0.3) < 0.1

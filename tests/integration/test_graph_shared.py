@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from tests.conftest import run_cli
+from tests.integration.samples import assert_same_samples
 from twomass_common.bagio import read_run, sample_table
 
 SHORT = """\
@@ -50,11 +49,5 @@ def test_fast_graph_equals_offline_simulation(ros_env: dict[str, str],
     g, s = read_run(graph_bag), read_run(sim_bag)
     assert g.info["graph"] == "fast"
     tg, ts = sample_table(g), sample_table(s)
-    assert set(tg) == set(ts)
-    for col, ref in ts.items():
-        if col == "feedback":
-            assert list(tg[col]) == list(ref)
-        else:
-            np.testing.assert_allclose(np.asarray(tg[col]), np.asarray(ref), rtol=0,
-                                       atol=1e-9, err_msg=col)
+    assert_same_samples(tg, ts)
     assert abs(ts["w2"][-1] - 0.3) < 0.1
