@@ -10,7 +10,7 @@ rm -rf bags/killed_recorder.bag
 .venv/bin/python - <<'PY'
 import os
 from rosbags.rosbag2 import Reader
-from twomass_bringup.recorder import BagRecorder
+from twomass_bags.writer import BagRecorder
 rec = BagRecorder("bags/killed_recorder.bag", flush_period=3600)
 with Reader("bags/step_kalman.bag") as r:
     for c in r.connections:

@@ -1,4 +1,4 @@
-"""Speed of the bag tools (issue 4): recorder throughput and the player's fastest rate.
+"""Speed of the bag tools: recorder throughput and the player's fastest rate.
 
 1. ``BagRecorder`` alone (no DDS): messages/s written with the graph's message mix
    (reference, measurement, state, command, one estimate: five JointState topics).
@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from twomass_bringup.recorder import BagRecorder
+from twomass_bags.codec import JointStateCodec
+from twomass_bags.writer import BagRecorder
 from twomass_common import topics
-from twomass_common.jointstate import JointStateCodec
 
 BIN = Path(sys.executable).parent
 MIX = {

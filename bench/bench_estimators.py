@@ -1,4 +1,4 @@
-"""Per-sample cost of every estimator (issue 6), and where the Kalman filter's time goes.
+"""Per-sample cost of every estimator, and where the Kalman filter's time goes.
 
 Prints the ``twomass bench estimators`` table, then the filterpy step split into
 predict and update and the same filter equations written directly in numpy, which
@@ -12,8 +12,8 @@ import time
 
 import numpy as np
 
+from twomass_cli.cmd_bench import bench_estimators, format_table, recorded_inputs
 from twomass_estimators import registry
-from twomass_estimators.cmd_bench import bench_estimators, format_table, recorded_inputs
 from twomass_estimators.observers.kalman import KalmanEstimator
 
 SAMPLES = 5000

@@ -1,4 +1,4 @@
-"""Speed of the node graph (issue 3): real-time factor, per-hop latency, real-time jitter.
+"""Speed of the node graph: real-time factor, per-hop latency, real-time jitter.
 
 Lockstep at Ts = 1 ms with plant + reference + controller + two estimator nodes (one of
 them feeding the controller) + recorder, each its own process. Prints
@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from twomass_bringup.launcher import run_graph
-from twomass_bringup.settings import resolve
 from twomass_common import topics
 from twomass_estimators import registry
+from twomass_sim.runconfig import resolve
 
 HERE = Path(__file__).resolve().parent
 NO_SIM_TIME = """\

@@ -1,4 +1,4 @@
-"""Speed of the offline simulator (issue 2): the core alone and ``twomass simulate`` end to end.
+"""Speed of the offline simulator: the core alone and ``twomass simulate`` end to end.
 
 Prints real-time factors; run with ``.venv/bin/python bench/bench_simulate.py``.
 """
@@ -12,10 +12,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from twomass_bringup.settings import resolve
-from twomass_bringup.simcore import run_loop
 from twomass_control.controller import SpeedController
 from twomass_plant import Plant
+from twomass_sim.loop import run_loop
+from twomass_sim.runconfig import resolve
 
 
 def core_factor(scenario: str, preset: str, repeats: int = 5) -> tuple[float, float]:
@@ -48,7 +48,7 @@ def end_to_end_factor(scenario: str, preset: str, repeats: int = 3) -> tuple[flo
 
 
 def main() -> None:
-    """Print the figures of issue 2."""
+    """Print the figures of the simulator."""
     cfg = resolve(scenario="testing", plant="rig")
     print(f"plant substep: Ts/{cfg.plant.substeps} = {cfg.plant.Ts / cfg.plant.substeps * 1e6:.0f}"
           " us (RK4)")

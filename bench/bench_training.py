@@ -30,7 +30,7 @@ def main() -> None:
     from twomass_estimators.neural.prune import PruneConfig, prune
     from twomass_estimators.neural.shipped import SHIPPED
     from twomass_estimators.neural.train import train
-    from twomass_estimators.neural.trainall import simulate_bag
+    from twomass_sim.trainall import simulate_bag
 
     bag = Path(args.work) / f"training_{args.preset}"
     if not bag.exists():

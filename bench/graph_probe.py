@@ -16,9 +16,9 @@ from rclpy.executors import ExternalShutdownException
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from twomass_common.ros.executor import make_executor
-from twomass_common.ros.qos import SAMPLE_QOS
-from twomass_common.ros.wire import stamp_ns
+from twomass_nodes.executor import make_executor
+from twomass_nodes.qos import SAMPLE_QOS
+from twomass_nodes.wire import stamp_ns
 
 
 def main() -> None:

@@ -1,6 +1,26 @@
-"""colcon (ament_python) entry: metadata is in pyproject.toml; this adds the ament index."""
+"""twomass_bringup: pip and colcon (ament_python) both build from this file.
 
-from setuptools import setup
+All metadata is here rather than in pyproject.toml: colcon-python-setup-py reads it from
+``setup.py --dry-run`` and cannot parse what ``requires-python`` would put there.
+"""
 
-setup(data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_bringup"]),
-                  ("share/twomass_bringup", ["package.xml"])])
+from setuptools import find_packages, setup
+
+setup(
+    name="twomass_bringup",
+    version="0.2.0",
+    description=("Graph files, the launcher that starts them, bag replay through estimator nodes"),
+    packages=find_packages(include=["twomass_bringup", "twomass_bringup.*"]),
+    package_data={"": ["*.json", "*.yaml", "*.c", "py.typed"]},
+    install_requires=[
+        "twomass_common",
+        "twomass_bags",
+        "twomass_estimators",
+        "twomass_sim",
+        "twomass_nodes",
+        "PyYAML",
+    ],
+    data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_bringup"]),
+                ("share/twomass_bringup", ["package.xml"])],
+    zip_safe=False,
+)

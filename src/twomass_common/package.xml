@@ -2,8 +2,8 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>twomass_common</name>
-  <version>0.1.0</version>
-  <description>Topic contract, typed configs, scenarios and bag I/O of the twomass rig</description>
+  <version>0.2.0</version>
+  <description>Shared contract of the rig: errors, typed configs, scenarios, topic names</description>
   <maintainer email="dev@twomass.invalid">twomass developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>python3-numpy</exec_depend>

@@ -2,14 +2,13 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>twomass_control</name>
-  <version>0.1.0</version>
-  <description>PI speed controller with shaft-torque and speed-difference feedbacks, speed reference</description>
+  <version>0.2.0</version>
+  <description>PI speed controller with shaft-torque and speed-difference feedbacks (eqs. 5-9)</description>
   <maintainer email="dev@twomass.invalid">twomass developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>twomass_common</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>twomass_plant</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -2,14 +2,19 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>twomass_estimators</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Neural, Kalman and Luenberger estimators of load speed and shaft torque</description>
   <maintainer email="dev@twomass.invalid">twomass developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>twomass_common</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>twomass_bags</exec_depend>
+  <exec_depend>twomass_plant</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-filterpy-pip</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

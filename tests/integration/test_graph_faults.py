@@ -10,8 +10,8 @@ import time
 from pathlib import Path
 
 from tests.conftest import BIN, next_domain_id, run_cli
+from twomass_bags.bagio import read_run
 from twomass_common import topics
-from twomass_common.bagio import read_run
 
 SHORT = """\
 name: short

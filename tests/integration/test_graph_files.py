@@ -10,12 +10,12 @@ from typing import Any
 import pytest
 
 from twomass_bringup import graph as graphs
-from twomass_bringup.settings import resolve
 from twomass_common import topics
 from twomass_common.config import to_dict
 from twomass_common.errors import ConfigError
 from twomass_control.controller import ControllerParams
 from twomass_plant.params import PlantParams
+from twomass_sim.runconfig import resolve
 
 
 def test_default_graph_plans_one_process_per_node_and_estimator() -> None:
@@ -103,7 +103,7 @@ def test_config_parameters_carry_doc_range_and_refuse_bad_values(rcl: Any) -> No
     import rclpy
     from rclpy.parameter import Parameter
 
-    from twomass_common.ros.params import ConfigParameters
+    from twomass_nodes.params import ConfigParameters
 
     node = rclpy.create_node("params_test", context=rcl)
     try:
@@ -129,7 +129,7 @@ def test_bad_override_at_start_is_a_config_error(rcl: Any) -> None:
     import rclpy
     from rclpy.parameter import Parameter
 
-    from twomass_common.ros.params import ConfigParameters
+    from twomass_nodes.params import ConfigParameters
 
     node = rclpy.create_node("params_test2", context=rcl,
                              parameter_overrides=[Parameter("Tc", value=-0.1)])

@@ -10,8 +10,8 @@ import pytest
 
 from tests.conftest import run_cli
 from tests.integration.samples import assert_same_samples
+from twomass_bags.bagio import read_run, sample_table
 from twomass_common import topics
-from twomass_common.bagio import read_run, sample_table
 
 SHORT = """\
 name: short
@@ -39,8 +39,8 @@ class Listener:
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
 
-        from twomass_common.ros.qos import SAMPLE_QOS
-        from twomass_common.ros.wire import stamp_ns
+        from twomass_nodes.qos import SAMPLE_QOS
+        from twomass_nodes.wire import stamp_ns
 
         self.context = rclpy.Context()
         rclpy.init(args=[], context=self.context)

@@ -6,8 +6,8 @@ import re
 from pathlib import Path
 
 from tests.conftest import run_cli
+from twomass_bags.bagio import read_run
 from twomass_common import topics
-from twomass_common.bagio import read_run
 
 SHORT = """\
 name: short

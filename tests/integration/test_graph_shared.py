@@ -6,7 +6,7 @@ from pathlib import Path
 
 from tests.conftest import run_cli
 from tests.integration.samples import assert_same_samples
-from twomass_common.bagio import read_run, sample_table
+from twomass_bags.bagio import read_run, sample_table
 
 SHORT = """\
 name: short

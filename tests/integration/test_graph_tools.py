@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from tests.conftest import BIN, run_cli
+from twomass_bags.bagio import read_run
 from twomass_common import topics
-from twomass_common.bagio import read_run
 
 
 def _estimator() -> str:

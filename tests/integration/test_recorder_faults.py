@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from tests.conftest import BIN, run_cli
-from twomass_bringup.recorder import BagRecorder
+from twomass_bags.bagio import read_run
+from twomass_bags.codec import JointStateCodec
+from twomass_bags.codec import typestore as _typestore
+from twomass_bags.writer import BagRecorder
 from twomass_common import topics
-from twomass_common.bagio import read_run
-from twomass_common.jointstate import JointStateCodec
-from twomass_common.jointstate import typestore as _typestore
 
 PLAYED = (topics.MEASUREMENT, topics.STATE, topics.COMMAND)
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from tests.conftest import run_cli
+from twomass_bags.bagio import read_run
 from twomass_common import topics
-from twomass_common.bagio import read_run
 
 
 def test_replay_matches_in_loop_estimates(tmp_path: Path, ros_env: dict[str, str]) -> None:

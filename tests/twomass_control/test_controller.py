@@ -13,7 +13,7 @@ from twomass_control.controller import ControllerParams, SpeedController, gains
     (45.0, 1.0, (39.05, 439.35, 3.3440, -0.0644)),
 ])
 def test_gains_match_worked_values(w0: float, xi: float, expected: tuple[float, ...]) -> None:
-    """Eqs. 5-8 give the worked values of rig.md for T1 = T2 = 0.203 s, Tc = 2.6 ms."""
+    """Eqs. 5-8 give the worked values of docs/control-design.md for T1 = T2 = 0.203 s, Tc = 2.6 ms."""
     g = gains(ControllerParams(w0=w0, xi=xi))
     assert g.KP == pytest.approx(expected[0], abs=0.01)
     assert g.KI == pytest.approx(expected[1], abs=0.01)

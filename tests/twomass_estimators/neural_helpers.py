@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from twomass_bringup import simulate
-from twomass_bringup.settings import resolve
+from twomass_sim import simulate
+from twomass_sim.runconfig import resolve
 
 # A 1.5 s run with a reversal and a load step: short, but it exercises every regime.
 SHORT_YAML = """\

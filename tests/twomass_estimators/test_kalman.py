@@ -171,7 +171,7 @@ def test_options_and_parameter_file_override_the_tuned_defaults(tmp_path: Path) 
 def test_simulate_runs_both_observers_in_the_loop_as_offline(tmp_path: Path) -> None:
     """``twomass simulate --estimators kalman,luenberger``: recorded estimates = offline replay."""
     from tests.conftest import run_cli
-    from twomass_common.bagio import read_run, sample_table
+    from twomass_bags.bagio import read_run, sample_table
 
     bag = tmp_path / "run"
     run_cli("simulate", "--scenario", "step", "--plant", "rig", "--estimators",

@@ -21,7 +21,7 @@ T1, T2, Tc, Ts = 0.203, 0.203, 0.0026, 0.001
 
 def closed_loop(plant: PlantParams, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """Run the loop with true feedback; return measured [w1, w2, me] and true state rows."""
-    from twomass_bringup.simcore import run_loop
+    from twomass_sim.loop import run_loop
 
     w_ref, mLa, mLp = scenario.samples(plant.Ts)
     res = run_loop(Plant(plant), SpeedController(ControllerParams()), w_ref, mLa, mLp,

@@ -13,13 +13,14 @@ import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from twomass_bringup.settings import RunConfig
 from twomass_common import topics
 from twomass_common.config import load_yaml_mapping, to_dict
 from twomass_common.errors import ConfigError
+from twomass_sim.runconfig import RunConfig
 
 __all__ = ["ROLES", "GraphSpec", "NodeLaunch", "NodeSpec", "find_graph", "load_graph",
            "plan", "recorded_topics"]
@@ -30,7 +31,7 @@ _NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _NODE_KEYS = {"executable", "role", "parameters", "remap", "namespace", "args", "process",
               "feedback_process"}
 # Console scripts whose nodes ``twomass-nodes`` can host in a shared process
-# (twomass_bringup.nodes_host.HOSTABLE; not imported here: that pulls in rclpy).
+# (twomass_nodes.host.HOSTABLE; not imported here: that pulls in rclpy).
 HOSTABLE = ("twomass-plant", "twomass-reference", "twomass-controller", "twomass-estimator")
 
 
@@ -99,10 +100,12 @@ class NodeLaunch:
 
 
 def graphs_dir() -> Path:
-    """Where graph files are kept: $TWOMASS_WS/graphs, else the repository's ros_ws/graphs."""
-    ws = os.environ.get("TWOMASS_WS")
-    root = Path(ws) if ws else Path(__file__).resolve().parents[3] / "ros_ws"
-    return root / "graphs"
+    """Where named graph files are kept: $TWOMASS_GRAPHS, else this package's ``graphs``."""
+    env = os.environ.get("TWOMASS_GRAPHS")
+    if env:
+        return Path(env)
+    # Package data: the same in a source checkout, a pip install and a colcon install.
+    return Path(str(resources.files("twomass_bringup") / "graphs"))
 
 
 def find_graph(name_or_path: str) -> Path:

@@ -33,10 +33,10 @@ import yaml
 
 from twomass_bringup import graph as graphs
 from twomass_bringup.graph import NodeLaunch
-from twomass_bringup.settings import RunConfig
 from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_common.scenarios import BUILTIN
+from twomass_sim.runconfig import RunConfig
 
 __all__ = ["LaunchResult", "run_graph"]
 
@@ -221,7 +221,7 @@ class _Graph:
         """The launcher's own node: graph queries, run_info, parameter client."""
         import rclpy
 
-        from twomass_common.ros.executor import make_executor
+        from twomass_nodes.executor import make_executor
 
         if not rclpy.ok():
             rclpy.init(args=[])
@@ -231,7 +231,7 @@ class _Graph:
         if realtime:
             from diagnostic_msgs.msg import DiagnosticArray
 
-            from twomass_common.ros.qos import DIAGNOSTICS_QOS
+            from twomass_nodes.qos import DIAGNOSTICS_QOS
 
             self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag,
                                           DIAGNOSTICS_QOS)
@@ -293,8 +293,8 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
     from rclpy.executors import ExternalShutdownException
     from std_msgs.msg import String
 
-    from twomass_common.ros.paramclient import set_parameter
-    from twomass_common.ros.qos import LATCHED_QOS
+    from twomass_nodes.paramclient import set_parameter
+    from twomass_nodes.qos import LATCHED_QOS
 
     out = say or (lambda s: print(f"twomass launch: {s}", flush=True))
     dom = os.environ.get("ROS_DOMAIN_ID", "0")

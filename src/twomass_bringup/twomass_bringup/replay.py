@@ -22,11 +22,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from twomass_bringup.recorder import BagRecorder
+from twomass_bags.bagio import open_reader
+from twomass_bags.codec import typestore
+from twomass_bags.writer import BagRecorder
 from twomass_common import topics
-from twomass_common.bagio import open_reader
 from twomass_common.errors import BagError
-from twomass_common.jointstate import typestore
 
 __all__ = ["replay"]
 

@@ -1,6 +1,6 @@
 """Discrete PI speed controller with the k1 (shaft torque) and k2 (speed difference) feedbacks.
 
-Structure, verified in ``shared/notes/rig.md`` to place all four closed-loop poles at
+Structure, verified in docs/control-design.md to place all four closed-loop poles at
 (s^2 + 2 xi w0 s + w0^2)^2 for the linear plant::
 
     me_ref = (KP + KI/s) [w_ref - w1 - k2 (w1 - w2)] - k1 ms

@@ -1,6 +1,12 @@
 """Estimators by name: what ``--feedback NAME``, ``--estimators`` and the nodes look up.
 
-Each kind registers a factory ``(preset, plant_params) -> Estimator``; ``preset`` is the
+An estimator is found through the entry-point group ``twomass.estimators``: the
+entry point's name is the estimator's name, its object an :class:`Entry` (or a bare
+factory). The built-ins register this way too (this package's ``setup.py``), so a
+pip-installed plug-in is found exactly like them, and a name's module is imported only
+when that estimator is asked for. :func:`register` adds one in-process (tests).
+
+A factory is ``(*, preset, model, **options) -> Estimator``; ``preset`` is the
 measurement preset of the run, so that a network trained on that preset's
 measurements is chosen unless a model file is given.
 """
@@ -8,55 +14,78 @@ measurements is chosen unless a model file is given.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import metadata
 from typing import Any
 
 from twomass_common.errors import ConfigError
 from twomass_estimators.base import Estimator
 
-__all__ = ["ConfigFactory", "Factory", "available", "config_of", "create", "register"]
+__all__ = ["GROUP", "ConfigFactory", "Entry", "Factory", "available", "config_of", "create",
+           "origin", "register"]
 
+GROUP = "twomass.estimators"
 Factory = Callable[..., Estimator]
-# (preset, model, **options) -> the estimator's typed config dataclass, for estimators
-# whose settings are one config (the node declares its fields as ROS parameters).
+# (preset, model) -> the estimator's typed config dataclass, for estimators whose
+# settings are one config (the node declares its fields as ROS parameters).
 ConfigFactory = Callable[..., Any]
-_FACTORIES: dict[str, Factory] = {}
-_CONFIGS: dict[str, ConfigFactory] = {}
-_LOADED = False
+
+
+@dataclass(frozen=True)
+class Entry:
+    """What a name resolves to: how to build the estimator, and its config if it has one."""
+
+    factory: Factory
+    config: ConfigFactory | None = None
+
+
+_LOADED: dict[str, Entry] = {}
 
 
 def register(name: str, factory: Factory, *, config: ConfigFactory | None = None) -> None:
-    """Make an estimator available under ``name`` (with its config builder, if it has one)."""
-    _FACTORIES[name] = factory
-    if config is not None:
-        _CONFIGS[name] = config
+    """Make an estimator available under ``name`` in this process."""
+    _LOADED[name] = Entry(factory, config)
+
+
+def _entry_points() -> dict[str, metadata.EntryPoint]:
+    return {ep.name: ep for ep in metadata.entry_points(group=GROUP)}
+
+
+def _entry(name: str) -> Entry:
+    if name in _LOADED:
+        return _LOADED[name]
+    eps = _entry_points()
+    if name not in eps:
+        raise ConfigError(f"unknown estimator {name!r} (expected one of: "
+                          f"{', '.join(available()) or 'none'}; a plug-in registers under "
+                          f"the entry-point group {GROUP!r})")
+    obj = eps[name].load()
+    entry = obj if isinstance(obj, Entry) else Entry(obj)
+    if not callable(entry.factory):
+        raise ConfigError(f"estimator {name!r} from {eps[name].value!r}: the entry point "
+                          "is neither an Entry nor a factory")
+    _LOADED[name] = entry
+    return entry
+
+
+def available() -> list[str]:
+    """Names of every estimator that can be created (built-in, plug-in, registered)."""
+    return sorted({*_entry_points(), *_LOADED})
+
+
+def origin(name: str) -> str:
+    """Where ``name`` comes from: ``module:object`` of its entry point, or ``registered``."""
+    ep = _entry_points().get(name)
+    return ep.value if ep is not None else "registered"
 
 
 def config_of(name: str, *, preset: str = "rig", model: str | None = None) -> Any | None:
     """The default config of estimator ``name`` for ``preset`` and ``model``, or None."""
-    _load_builtin()
-    build = _CONFIGS.get(name)
+    build = _entry(name).config
     return None if build is None else build(preset=preset, model=model)
-
-
-def _load_builtin() -> None:
-    global _LOADED
-    if _LOADED:
-        return
-    _LOADED = True
-    from twomass_estimators import builtin  # noqa: F401  (registers on import)
-
-
-def available() -> list[str]:
-    """Names of every estimator that can be created."""
-    _load_builtin()
-    return sorted(_FACTORIES)
 
 
 def create(name: str, *, preset: str = "rig", model: str | None = None,
            **options: object) -> Estimator:
     """Create the estimator ``name`` for a run of measurement preset ``preset``."""
-    _load_builtin()
-    if name not in _FACTORIES:
-        raise ConfigError(f"unknown estimator {name!r} (expected one of: "
-                          f"{', '.join(sorted(_FACTORIES)) or 'none'})")
-    return _FACTORIES[name](preset=preset, model=model, **options)
+    return _entry(name).factory(preset=preset, model=model, **options)

@@ -1,4 +1,4 @@
-"""The compiled C kernel (``csrc/twomass_kernels.c``), loaded with ctypes.
+"""The compiled C kernel (``csrc/plant_kernels.c``), loaded with ctypes.
 
 Built by ``pip install`` of this package (``setup.py``); a plain shared library, so its
 load costs milliseconds where a JIT would cost a second per process.
@@ -21,7 +21,7 @@ _P = ctypes.POINTER(ctypes.c_double)
 def _load() -> ctypes.CDLL:
     here = Path(__file__).parent
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-        lib = here / f"_twomass_kernels{suffix}"
+        lib = here / f"_kernels{suffix}"
         if lib.exists():
             return ctypes.CDLL(str(lib))
     raise ImportError(f"the twomass C kernel is not built in {here}: run 'make venv' (or "

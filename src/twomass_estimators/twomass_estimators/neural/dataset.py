@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from twomass_bags.bagio import read_run, sample_table
 from twomass_common import topics
-from twomass_common.bagio import read_run, sample_table
 from twomass_common.errors import BagError, ConfigError
 from twomass_estimators.neural.features import InputDesign
 from twomass_estimators.neural.norm import TARGETS, Normalisation

@@ -1,4 +1,4 @@
-"""Registers nn_ff, nn_cf, nn_ff_opt and linear; each loads one model file per target.
+"""Entries of nn_ff, nn_cf, nn_ff_opt and linear; each loads one model file per target.
 
 ``preset`` picks the shipped set trained on that measurement preset (``ideal`` uses
 ``clean``'s: the same ideal sensors); ``model`` overrides it with a folder holding
@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
 from twomass_common.errors import ModelFileError
@@ -16,9 +17,11 @@ from twomass_estimators.neural import modelfile
 from twomass_estimators.neural.infer import NeuralEstimator
 from twomass_estimators.neural.linear import LinearEstimator
 
-__all__ = ["MODELS_DIR", "NAMES", "PRESET_SETS", "create", "model_paths"]
+__all__ = ["MODELS_DIR", "NAMES", "PRESET_SETS", "create", "linear", "model_paths", "nn_cf",
+           "nn_ff", "nn_ff_opt"]
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+# Package data, found the same way in a checkout, a pip install and a colcon install.
+MODELS_DIR = Path(str(resources.files("twomass_estimators") / "models"))
 NAMES = ("nn_ff", "nn_cf", "nn_ff_opt", "linear")
 # Measurement preset of a run -> shipped model set trained on those measurements.
 PRESET_SETS = {"rig": "rig", "clean": "clean", "ideal": "clean"}
@@ -60,11 +63,14 @@ def create(name: str, *, preset: str = "rig", model: str | None = None,
     return cls(name, w2, ms)
 
 
-def _factory(name: str) -> registry.Factory:
+def _entry(name: str) -> registry.Entry:
     def make(*, preset: str = "rig", model: str | None = None, **options: object) -> Estimator:
         return create(name, preset=preset, model=model, **options)
-    return make
+    return registry.Entry(make)
 
 
-for _name in NAMES:
-    registry.register(_name, _factory(_name))
+# Entry points of the group twomass.estimators (setup.py) name these objects.
+nn_ff = _entry("nn_ff")
+nn_cf = _entry("nn_cf")
+nn_ff_opt = _entry("nn_ff_opt")
+linear = _entry("linear")

@@ -1,4 +1,4 @@
-"""Registers ``kalman`` and ``luenberger`` with the estimator registry (on import)."""
+"""Entries of ``kalman`` and ``luenberger`` (named by entry points in setup.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from twomass_estimators.observers.kalman import KalmanConfig, KalmanEstimator
 from twomass_estimators.observers.linear import model_defaults
 from twomass_estimators.observers.luenberger import LuenbergerConfig, LuenbergerEstimator
 
-__all__ = ["kalman", "kalman_config", "luenberger", "luenberger_config"]
+__all__ = ["KALMAN", "LUENBERGER", "kalman", "kalman_config", "luenberger", "luenberger_config"]
 
 # Tuned settings per plant preset, applied over the model defaults of that preset
 # (docs/estimators-model-based.md: how they were found). Presets not listed use the
@@ -72,5 +72,5 @@ def _luenberger_defaults(*, preset: str = "rig",
     return luenberger_config(preset, **_options("luenberger", model, {}))
 
 
-registry.register("kalman", kalman, config=_kalman_defaults)
-registry.register("luenberger", luenberger, config=_luenberger_defaults)
+KALMAN = registry.Entry(kalman, config=_kalman_defaults)
+LUENBERGER = registry.Entry(luenberger, config=_luenberger_defaults)

@@ -1,0 +1,298 @@
+"""Run bags: write the contract's topics into rosbag2 and read them back as numpy arrays.
+
+The one place that touches bag files: the simulator, the recorder tests, training,
+evaluation and export all go through it, whatever made the bag.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+from rosbags.interfaces import Connection
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
+
+from twomass_bags import mcapbulk
+from twomass_bags.codec import JointStateCodec, string_cdr, typestore
+from twomass_bags.msgdefs import MSGDEFS
+from twomass_common import topics
+from twomass_common.errors import BagError
+
+__all__ = ["RunData", "RunWriter", "Series", "read_run", "sample_table"]
+
+STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+RUN_INFO_KEY = "twomass.run_info"
+
+
+class RunWriter:
+    """A rosbag2 writer that keeps what it wrote: on any error it closes, never aborts."""
+
+    def __init__(self, path: str | Path, *, storage: str = "mcap", compress: bool = True) -> None:
+        """Create the bag folder ``path``, which must not exist yet."""
+        self.path = Path(path)
+        if storage not in STORAGES:
+            raise BagError(f"unknown storage {storage!r} (expected one of: "
+                           f"{', '.join(STORAGES)})")
+        if self.path.exists():
+            raise BagError(f"output bag '{self.path}' already exists (expected a new folder)")
+        parent = self.path.parent
+        if not parent.is_dir():
+            raise BagError(f"output bag '{self.path}': folder '{parent}' does not exist")
+        self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        if compress:
+            # Chunk compression inside MCAP; sqlite3 has only per-file compression.
+            mode = CompressionMode.STORAGE if storage == "mcap" else CompressionMode.FILE
+            self._writer.set_compression(mode, CompressionFormat.ZSTD)
+        self._conns: dict[str, Connection] = {}
+        self.counts: dict[str, int] = {}
+        try:
+            self._writer.open()
+        except OSError as exc:
+            raise BagError(f"output bag '{self.path}': cannot write ({exc.strerror})") from None
+
+    def add(self, topic: str, msgtype: str, *, qos: Sequence[Any] = ()) -> None:
+        """Declare a topic before its first message."""
+        if topic not in self._conns:
+            if msgtype in MSGDEFS:
+                msgdef, rihs01 = MSGDEFS[msgtype]
+                conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef,
+                                                   rihs01=rihs01, offered_qos_profiles=qos)
+            else:
+                conn = self._writer.add_connection(topic, msgtype, typestore=typestore(),
+                                                   offered_qos_profiles=qos)
+            self._conns[topic] = conn
+            self.counts[topic] = 0
+
+    def write(self, topic: str, t_ns: int, raw: bytes) -> None:
+        """Write one serialised message with receive/log time ``t_ns``."""
+        self._writer.write(self._conns[topic], int(t_ns), raw)
+        self.counts[topic] += 1
+
+    def write_many(self, topic: str, t_ns: Iterable[int], raws: Iterable[bytes]) -> None:
+        """Write a run of messages of one topic."""
+        conn, w = self._conns[topic], self._writer.write
+        n = 0
+        for t, raw in zip(t_ns, raws, strict=True):
+            w(conn, int(t), raw)
+            n += 1
+        self.counts[topic] += n
+
+    def write_samples(self, names: Sequence[str], t_ns: np.ndarray,
+                      rows: Sequence[np.ndarray]) -> None:
+        """Write sample k of every topic in ``names`` at ``t_ns[k]``, in time order.
+
+        ``rows[i]`` holds topic i's messages, one a row ([n, size] uint8, as
+        ``JointStateCodec.encode_rows`` gives): the simulator's path for whole runs.
+        """
+        conns = [self._conns[t] for t in names]
+        if mcapbulk.supported(self._writer):
+            mcapbulk.write_samples(self._writer, conns, t_ns, rows)
+        else:
+            write = self._writer.write
+            for k, t in enumerate(t_ns.tolist()):
+                for conn, r in zip(conns, rows, strict=True):
+                    write(conn, t, r[k].tobytes())
+        for t in names:
+            self.counts[t] += int(t_ns.size)
+
+    def set_run_info(self, info: dict[str, Any]) -> None:
+        """Keep what made the run in the bag's metadata as well as on its topic."""
+        self._writer.set_custom_data(RUN_INFO_KEY, json.dumps(info, sort_keys=True))
+
+    def close(self) -> None:
+        """Finish the bag (metadata.yaml included)."""
+        self._writer.close()
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def string_message(text: str) -> bytes:
+    """CDR bytes of a std_msgs/String."""
+    return string_cdr(text)
+
+
+@dataclass
+class Series:
+    """One JointState topic of a run: stamps, named columns, frame ids."""
+
+    names: tuple[str, ...]
+    t_ns: np.ndarray  # int64, header stamps
+    values: np.ndarray  # [N, len(names)], p.u.
+    frame_ids: list[str] = field(default_factory=list)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Column ``name``."""
+        try:
+            return self.values[:, self.names.index(name)]
+        except ValueError:
+            raise BagError(f"signal {name!r} not in this topic (has: "
+                           f"{', '.join(self.names)})") from None
+
+    def __len__(self) -> int:
+        return int(self.t_ns.size)
+
+
+@dataclass
+class RunData:
+    """Everything the contract's topics hold in one bag."""
+
+    path: Path
+    info: dict[str, Any]
+    series: dict[str, Series]
+    counts: dict[str, int]
+    types: dict[str, str]
+
+    def topic(self, name: str) -> Series:
+        """The series of topic ``name``; a missing topic is a BagError naming it."""
+        if name not in self.series:
+            raise BagError(f"bag '{self.path}': missing topic {name} (has: "
+                           f"{', '.join(sorted(self.series)) or 'none'})")
+        return self.series[name]
+
+    @property
+    def estimators(self) -> list[str]:
+        """Names of the estimators whose estimate topics are in the bag."""
+        return sorted(n for t in self.series if (n := topics.estimator_of(t)) is not None)
+
+
+def _decode_joint_states(raws: list[bytes]) -> Series:
+    """Decode a topic's JointStates, fast where the layout repeats (it always does here)."""
+    ts = typestore()
+    n = len(raws)
+    first: Any = ts.deserialize_cdr(raws[0], topics.JOINT_STATE)
+    names = tuple(first.name)
+    t_ns = np.empty(n, dtype=np.int64)
+    vals = np.full((n, len(names)), np.nan)
+    frames: list[str] = [""] * n
+    codecs: dict[int, JointStateCodec] = {}
+    slow: list[int] = []
+    groups: dict[int, list[int]] = {}
+    for i, raw in enumerate(raws):
+        groups.setdefault(len(raw), []).append(i)
+    for size, idx in groups.items():
+        msg: Any = ts.deserialize_cdr(raws[idx[0]], topics.JOINT_STATE)
+        if tuple(msg.name) != names or len(msg.position) != len(names):
+            slow += idx
+            continue
+        codec = codecs.setdefault(size, JointStateCodec(names, msg.header.frame_id))
+        fast = [i for i in idx if codec.matches(raws[i])]
+        slow += [i for i in idx if not codec.matches(raws[i])]
+        if fast:
+            t, v = codec.decode([raws[i] for i in fast])
+            t_ns[fast] = t
+            vals[fast] = v
+            for i in fast:
+                frames[i] = codec.frame_id
+    for i in slow:
+        msg = ts.deserialize_cdr(raws[i], topics.JOINT_STATE)
+        if tuple(msg.name) != names:
+            raise BagError(f"JointState names changed within a topic: {list(msg.name)}")
+        t_ns[i] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        vals[i] = msg.position
+        frames[i] = msg.header.frame_id
+    return Series(names, t_ns, vals, frames)
+
+
+def open_reader(path: str | Path) -> Reader:
+    """Open a rosbag2 bag with rosbags; anything wrong is one BagError line."""
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f"bag '{p}' does not exist")
+    if p.is_dir() and not (p / "metadata.yaml").exists():
+        raise BagError(f"'{p}' is not a rosbag2 bag: no metadata.yaml (a bag left by a "
+                       "killed recorder can be mended with 'twomass bag repair')")
+    if not p.is_dir():
+        raise BagError(f"'{p}' is not a rosbag2 bag: expected a bag folder")
+    try:
+        reader = Reader(p)
+        reader.open()
+    except Exception as exc:  # rosbags raises several types for damaged files
+        raise BagError(f"bag '{p}' is unreadable: {_first_line(exc)}") from None
+    return reader
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def read_run(path: str | Path, *, topic_names: Sequence[str] | None = None) -> RunData:
+    """Read a run bag (or the given topics of it) into numpy arrays."""
+    p = Path(path)
+    reader = open_reader(p)
+    raws: dict[str, list[bytes]] = {}
+    types: dict[str, str] = {}
+    info: dict[str, Any] = {}
+    try:
+        conns = [c for c in reader.connections
+                 if topic_names is None or c.topic in topic_names or c.topic == topics.RUN_INFO]
+        for c in conns:
+            types[c.topic] = c.msgtype
+        for conn, _t, raw in reader.messages(connections=conns):
+            raws.setdefault(conn.topic, []).append(bytes(raw))
+        text = None
+    except Exception as exc:
+        raise BagError(f"bag '{p}' is unreadable: {_first_line(exc)}") from None
+    finally:
+        reader.close()
+    series: dict[str, Series] = {}
+    ts = typestore()
+    for topic, msgs in raws.items():
+        if types[topic] == topics.JOINT_STATE:
+            series[topic] = _decode_joint_states(msgs)
+        elif topic == topics.RUN_INFO and types[topic] == topics.STRING:
+            text = cast(Any, ts.deserialize_cdr(msgs[-1], topics.STRING)).data
+    if text:
+        try:
+            info = json.loads(text)
+        except json.JSONDecodeError:
+            raise BagError(f"bag '{p}': run_info is not valid JSON") from None
+    return RunData(p, info, series, {t: len(m) for t, m in raws.items()}, types)
+
+
+def sample_table(run: RunData) -> dict[str, Any]:
+    """One row per control sample, per unit, t in s: the columns of ``twomass bag export``.
+
+    Rows are the samples of the true-state topic; other topics are matched by stamp,
+    and a sample a topic lacks is NaN there (a gap is visible, never filled in).
+    """
+    state = run.topic(topics.STATE)
+    t_ns = state.t_ns
+    cols: dict[str, Any] = {"t": t_ns / 1e9}
+
+    def aligned(series: Series, name: str) -> np.ndarray:
+        out = np.full(t_ns.size, np.nan)
+        idx = np.searchsorted(t_ns, series.t_ns)
+        ok = (idx < t_ns.size) & (t_ns[np.minimum(idx, t_ns.size - 1)] == series.t_ns)
+        out[idx[ok]] = series[name][ok]
+        return out
+
+    ref = run.topic(topics.REFERENCE)
+    meas = run.topic(topics.MEASUREMENT)
+    cmd = run.topic(topics.COMMAND)
+    cols["w_ref"] = aligned(ref, "w_ref")
+    cols["mL"] = state["mL"]
+    for name in ("w1", "w2", "ms", "me"):
+        cols[name] = state[name]
+    for name in topics.MEASUREMENT_NAMES:
+        cols[f"{name}_meas"] = aligned(meas, name)
+    cols["me_ref"] = aligned(cmd, "me_ref")
+    fb = [""] * t_ns.size
+    idx = np.searchsorted(t_ns, cmd.t_ns)
+    for j, i in enumerate(idx):
+        if i < t_ns.size and t_ns[i] == cmd.t_ns[j]:
+            fb[i] = cmd.frame_ids[j]
+    cols["feedback"] = fb
+    for name in run.estimators:
+        est = run.series[topics.estimate_topic(name)]
+        for sig in topics.ESTIMATE_NAMES:
+            cols[f"{name}.{sig}"] = aligned(est, sig)
+    return cols

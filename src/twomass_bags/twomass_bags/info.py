@@ -1,0 +1,98 @@
+"""``twomass bag info``: what a bag holds (storage, duration, start/end, topics), text or JSON."""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from twomass_bags.bagio import open_reader
+from twomass_common.errors import BagError
+
+__all__ = ["bag_info", "format_info"]
+
+
+def _iso(t_ns: int) -> str:
+    """UTC wall time of a bag time stamp (simulated runs start at 1970-01-01)."""
+    return dt.datetime.fromtimestamp(t_ns / 1e9, tz=dt.UTC).isoformat(timespec="microseconds")
+
+
+def _storage_identifier(path: Path) -> str:
+    try:
+        meta = yaml.safe_load((path / "metadata.yaml").read_text())
+        return str(meta["rosbag2_bagfile_information"]["storage_identifier"])
+    except (OSError, yaml.YAMLError, KeyError, TypeError):
+        return "unknown"
+
+
+def bag_info(path: str | Path) -> dict[str, Any]:
+    """Storage, timing and topics of a bag as plain data (the ``--json`` document)."""
+    p = Path(path)
+    reader = open_reader(p)
+    try:
+        count = reader.message_count
+        # rosbags' end_time is one past the last stamp.
+        start, end = (reader.start_time, reader.end_time - 1) if count else (0, 0)
+        topics = [{"name": c.topic, "type": c.msgtype, "count": c.msgcount,
+                   "type_hash": c.digest,
+                   "serialization_format": getattr(c.ext, "serialization_format", "cdr")}
+                  for c in sorted(reader.connections, key=lambda c: c.topic)]
+        info: dict[str, Any] = {
+            "path": str(p),
+            "storage": _storage_identifier(p),
+            "compression": (f"{reader.compression_format} ({reader.compression_mode})"
+                            if reader.compression_format else
+                            ("zstd (chunks)" if _chunk_compressed(p) else "none")),
+            "messages": count,
+            "duration_s": max(0, end - start) / 1e9,
+            "start_ns": start,
+            "end_ns": end,
+            "start": _iso(start),
+            "end": _iso(end),
+            "size_bytes": sum(f.stat().st_size for f in p.iterdir() if f.is_file()),
+            "topics": topics,
+        }
+    except Exception as exc:
+        raise BagError(f"bag '{p}' is unreadable: {exc}") from None
+    finally:
+        reader.close()
+    return info
+
+
+def _chunk_compressed(path: Path) -> bool:
+    """True when an MCAP file of the bag compresses its chunks (no whole-file compression)."""
+    from mcap.reader import make_reader
+
+    for f in path.glob("*.mcap"):
+        try:
+            with f.open("rb") as stream:
+                summary = make_reader(stream).get_summary()
+            return summary is not None and any(
+                c.compression for c in summary.chunk_indexes)
+        except Exception:
+            return False
+    return False
+
+
+def format_info(info: dict[str, Any]) -> str:
+    """The text form, in the spirit of ``ros2 bag info``."""
+    mb = info["size_bytes"] / 2**20
+    lines = [
+        f"Files:        {info['path']}",
+        f"Bag size:     {mb:.2f} MiB",
+        f"Storage id:   {info['storage']}",
+        f"Compression:  {info['compression']}",
+        f"Duration:     {info['duration_s']:.3f} s",
+        f"Start:        {info['start']} ({info['start_ns']})",
+        f"End:          {info['end']} ({info['end_ns']})",
+        f"Messages:     {info['messages']}",
+        "Topics:",
+    ]
+    width = max((len(t["name"]) for t in info["topics"]), default=0)
+    for t in info["topics"]:
+        lines.append(f"  {t['name']:<{width}}  {t['type']:<28}  {t['count']:>9}")
+    if not info["topics"]:
+        lines.append("  (none)")
+    return "\n".join(lines)

@@ -1,0 +1,149 @@
+"""``twomass bag ...``: bag tools (export, info, record, play, repair, replay)."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+
+__all__ = ["register"]
+
+
+def _export(args: argparse.Namespace) -> int:
+    from twomass_bags.export import export_csv
+
+    n = export_csv(args.bag, args.csv)
+    print(f"{args.csv}: {n} rows")
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from twomass_bags.info import bag_info, format_info
+
+    info = bag_info(args.bag)
+    print(json.dumps(info, indent=2) if args.json else format_info(info))
+    return 0
+
+
+def recorder_argv(output: str, topics: list[str], *, storage: str, compress: bool,
+                  flush_period: float | None = None) -> list[str]:
+    """Command-line arguments of ``twomass-recorder`` for these settings."""
+    argv = ["--ros-args", "-p", f"output:={output}", "-p", f"storage:={storage}",
+            "-p", f"compress:={'true' if compress else 'false'}"]
+    if topics:
+        argv += ["-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]"]
+    if flush_period is not None:
+        argv += ["-p", f"flush_period:={flush_period}"]
+    return argv
+
+
+def _record(args: argparse.Namespace) -> int:
+    from twomass_nodes import recorder as recorder_node
+
+    out = args.output or dt.datetime.now().strftime("twomass_%Y_%m_%d-%H_%M_%S")
+    argv = recorder_argv(out, list(args.topics), storage=args.storage,
+                         compress=not args.no_compress, flush_period=args.flush_period)
+    return recorder_node.main(["twomass-recorder", *argv])
+
+
+def _play(args: argparse.Namespace) -> int:
+    from twomass_nodes.player import PlayOptions, play
+
+    opts = PlayOptions(rate=args.rate, start_offset=args.start_offset, topics=args.topics or (),
+                       loop=args.loop, clock=args.clock, wait=args.wait, paused=args.paused)
+    opts.validate()
+    stats = play(args.bag, opts)
+    for topic in sorted(stats.counts):
+        print(f"  {topic}: {stats.counts[topic]}")
+    print(f"{args.bag}: {sum(stats.counts.values())} messages, {stats.bag_s:.3f} s of bag "
+          f"time in {stats.wall_s:.3f} s (rate {args.rate:g}, {stats.loops} pass(es))")
+    return 0
+
+
+def _repair(args: argparse.Namespace) -> int:
+    from twomass_bags.repair import needs_repair, repair
+
+    if not args.force and not needs_repair(args.bag):
+        print(f"{args.bag}: complete, nothing to repair")
+        return 0
+    rep = repair(args.bag, compress=not args.no_compress, keep_backup=not args.no_backup)
+    for topic in sorted(rep.counts):
+        print(f"  {topic}: {rep.counts[topic]}")
+    end = "ended cleanly" if rep.complete else "was cut off; the incomplete tail is dropped"
+    print(f"{rep.path}: {sum(rep.counts.values())} messages recovered ({rep.storage}; the "
+          f"file {end})" + (f"; damaged original kept in {rep.backup}" if rep.backup else ""))
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from twomass_bringup.replay import replay
+
+    names = [n for part in args.estimators for n in part.split(",") if n]
+    counts = replay(args.bag, args.out, names, model=args.model, preset=args.preset,
+                    timeout=args.timeout, storage=args.storage)
+    for topic in sorted(counts):
+        print(f"  {topic}: {counts[topic]}")
+    print(f"{args.out}: {sum(counts.values())} messages ({', '.join(names)} replayed on "
+          f"{args.bag})")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add the ``bag`` group."""
+    p = sub.add_parser("bag", help="inspect, export, record and replay bags")
+    bag = p.add_subparsers(dest="bag_command", metavar="BAGCOMMAND", required=True)
+    e = bag.add_parser("export", help="write one CSV row per control sample")
+    e.add_argument("bag", metavar="BAG")
+    e.add_argument("--csv", required=True, metavar="OUT")
+    e.set_defaults(func=_export)
+
+    i = bag.add_parser("info", help="storage, duration, start/end, topics with types and counts")
+    i.add_argument("bag", metavar="BAG")
+    i.add_argument("--json", action="store_true", help="one JSON document (duration_s, topics…)")
+    i.set_defaults(func=_info)
+
+    r = bag.add_parser("record", help="record topics of the running graph into a new bag")
+    r.add_argument("topics", nargs="*", metavar="TOPIC", help="topics to record (default: all)")
+    r.add_argument("-o", "--output", metavar="BAG", help="new bag folder (default: "
+                   "twomass_<date>-<time>)")
+    r.add_argument("-s", "--storage", choices=("mcap", "sqlite3"), default="mcap")
+    r.add_argument("--no-compress", action="store_true", help="no zstd chunk compression")
+    r.add_argument("--flush-period", type=float, default=None, metavar="S",
+                   help="make data durable every S seconds (default 0.5: a kill loses < 1 s)")
+    r.set_defaults(func=_record)
+
+    pl = bag.add_parser("play", help="publish a bag's messages with their original timing")
+    pl.add_argument("bag", metavar="BAG")
+    pl.add_argument("-r", "--rate", type=float, default=1.0, metavar="R",
+                    help="speed factor (default 1 = real time)")
+    pl.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                    help="skip the first S seconds of the bag")
+    pl.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
+    pl.add_argument("-l", "--loop", action="store_true", help="play again and again")
+    pl.add_argument("--clock", action="store_true", help="publish /clock from bag time")
+    pl.add_argument("--wait", type=float, default=2.0, metavar="S", help="wait up to S "
+                    "seconds for every topic to have a subscriber (default 2)")
+    pl.add_argument("--paused", action="store_true", help="start paused (space or the "
+                    "~/pause service resumes)")
+    pl.set_defaults(func=_play)
+
+    rp = bag.add_parser("repair", help="make a bag left by a killed recorder readable again")
+    rp.add_argument("bag", metavar="BAG")
+    rp.add_argument("--force", action="store_true", help="rebuild even if the bag opens")
+    rp.add_argument("--no-compress", action="store_true", help="write MCAP chunks uncompressed")
+    rp.add_argument("--no-backup", action="store_true", help="delete the damaged original")
+    rp.set_defaults(func=_repair)
+
+    rr = bag.add_parser("replay", help="replay a run into estimator nodes and record their "
+                        "estimates alongside (open-loop comparison)")
+    rr.add_argument("bag", metavar="BAG")
+    rr.add_argument("--estimators", nargs="+", required=True, metavar="NAME",
+                    help="estimator names (space or comma separated)")
+    rr.add_argument("--out", required=True, metavar="BAG2", help="new bag with the estimates")
+    rr.add_argument("--model", default=None, metavar="FILE", help="model file for neural "
+                    "estimators")
+    rr.add_argument("--preset", default=None, help="plant preset the observers assume")
+    rr.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                    help="give up when an estimator stays silent this long")
+    rr.add_argument("-s", "--storage", choices=("mcap", "sqlite3"), default="mcap")
+    rr.set_defaults(func=_replay)

@@ -1,0 +1,71 @@
+"""``twomass demo``: the rig with the shipped estimators, in a minute, with a summary."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["register"]
+
+
+def _summary(bag: Path) -> None:
+    """Print eq. 12 errors of every estimator and the drive's tracking from a run bag."""
+    from twomass_bags.bagio import read_run, sample_table
+
+    cols = sample_table(read_run(bag))
+    w2, ms = np.asarray(cols["w2"]), np.asarray(cols["ms"])
+    print(f"\nrun: {bag}  ({len(w2)} samples, feedback: {sorted(set(cols['feedback']))})")
+    print(f"  load speed tracking, mean |w2 - w_ref|: {np.nanmean(abs(w2 - cols['w_ref'])):.4f}"
+          " p.u.")
+    names = sorted({k.split(".")[0] for k in cols if k.endswith(".w2")})
+    if names:
+        print(f"  {'estimator':12s} {'w2 eq.12 %':>11s} {'ms eq.12 %':>11s}")
+        for n in names:
+            e2 = np.nanmean(abs(np.asarray(cols[f"{n}.w2"]) - w2)) * 100
+            es = np.nanmean(abs(np.asarray(cols[f"{n}.ms"]) - ms)) * 100
+            print(f"  {n:12s} {e2:11.3f} {es:11.3f}")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from twomass_estimators import registry
+
+    names = registry.available()
+    feedback = args.feedback or ("nn_ff_opt" if "nn_ff_opt" in names else "true")
+    out = Path(args.out) / time.strftime("demo-%Y%m%d-%H%M%S")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # The fed-back estimator and the Kalman filter, the paper's reference on the rig:
+    # few enough node processes for a 2-core machine to run the graph briskly.
+    shown = [n for n in dict.fromkeys([feedback, "kalman"]) if n in names]
+    common = ["--scenario", args.scenario, "--plant", args.plant, "--feedback", feedback,
+              "--estimators", ",".join(shown)]
+    from twomass_cli.main import main
+
+    if args.offline:
+        print(f"twomass demo: offline simulator, {args.scenario} on the {args.plant} preset, "
+              f"feedback from {feedback}")
+        rc = main(["simulate", *common, "--out", str(out)])
+    else:
+        print(f"twomass demo: the node graph ({args.graph}, lockstep), {args.scenario} on the "
+              f"{args.plant} preset, feedback from {feedback}")
+        # The `fast` graph keeps the sample loop (plant, reference, controller, fed-back
+        # estimator) in one process: about twice real time on two cores.
+        rc = main(["launch", *common, "--graph", args.graph, "--record", str(out)])
+    if rc == 0:
+        _summary(out)
+    return rc
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add ``demo``."""
+    p = sub.add_parser("demo", help="run the rig with the shipped estimators and summarise")
+    p.add_argument("--scenario", default="closed_loop")
+    p.add_argument("--plant", default="rig", metavar="PRESET")
+    p.add_argument("--feedback", default="", metavar="SOURCE",
+                   help="default: nn_ff_opt when shipped, else true")
+    p.add_argument("--out", default="out", metavar="DIR", help="folder for the run's bag")
+    p.add_argument("--graph", default="fast", help="graph description (default: fast)")
+    p.add_argument("--offline", action="store_true", help="use the offline simulator")
+    p.set_defaults(func=_run)

@@ -1,0 +1,55 @@
+"""``twomass launch``: run a scenario on the graph of node processes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from twomass_cli.cmd_simulate import add_run_options, config_from
+
+__all__ = ["register"]
+
+
+def _run(args: argparse.Namespace) -> int:
+    from twomass_bringup.launcher import run_graph
+    from twomass_common.errors import ConfigError
+
+    if args.rate < 0:
+        raise ConfigError(f"--rate {args.rate}: expected >= 0 (0: as fast as possible)")
+    cfg = config_from(args)
+    res = run_graph(cfg, scenario=args.scenario, graph=args.graph, mode=args.mode,
+                    rate=args.rate, record=args.record, keep_running=args.keep_running,
+                    storage=args.storage)
+    for name, d in sorted(res.diagnostics.items()):
+        print(f"twomass launch: {name}: {d.get('ticks', '?')} periods, missed "
+              f"{d.get('missed', '?')} ({float(d.get('missed_share', 0)) * 100:.2f} %), "
+              f"jitter p50 {d.get('jitter_p50_us', '?')} us, p99 {d.get('jitter_p99_us', '?')} "
+              f"us, max {d.get('jitter_max_us', '?')} us")
+    if res.code == 0:
+        print(f"twomass launch: {res.message}")
+        if args.record:
+            print(f"twomass launch: bag {args.record}")
+    else:
+        print(f"twomass: error: {res.message} (node logs in {res.logs})", file=sys.stderr)
+    return res.code
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add ``launch``."""
+    p = sub.add_parser("launch", help="run a scenario on the ROS 2 graph of node processes")
+    add_run_options(p)
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep: the plant steps when the command arrived (deterministic, "
+                   "default); realtime: every node on wall-clock timers")
+    p.add_argument("--rate", type=float, default=0.0, metavar="R",
+                   help="lockstep real-time factor: 1.0 runs at wall-clock speed "
+                   "(default 0: as fast as the graph allows)")
+    p.add_argument("--record", metavar="BAG", help="record the run into this bag folder")
+    p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"))
+    p.add_argument("--keep-running", action="store_true",
+                   help="after the scenario, keep the graph up (holding the last values) "
+                   "until Ctrl-C")
+    p.add_argument("--graph", default="default", metavar="FILE",
+                   help="graph description: a name in ros_ws/graphs or a YAML file "
+                   "(default: default)")
+    p.set_defaults(func=_run)

@@ -1,0 +1,63 @@
+"""``twomass``: the one front door. Each subcommand lives in its own ``cmd_*`` module.
+
+Command modules are imported here, and each imports its library on use, so ``twomass
+--help`` and a quick subcommand never pay for torch or rclpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+from twomass_common.errors import TwomassError
+
+__all__ = ["main"]
+
+# Modules that each add one subcommand (or a group) with ``register(subparsers)``.
+COMMANDS = (
+    "twomass_cli.cmd_simulate",
+    "twomass_cli.cmd_bag",
+    "twomass_cli.cmd_launch",
+    "twomass_cli.cmd_topics",
+    "twomass_cli.cmd_demo",
+    "twomass_cli.cmd_train",
+    "twomass_cli.cmd_evaluate",
+    "twomass_cli.cmd_bench",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every available subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="twomass", description="Digital twin of a two-mass drive with neural "
+        "estimators of the load speed and the shaft torque.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one subcommand; bad input is one line on stderr and exit code 2."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except TwomassError as exc:
+        print(f"twomass: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        # The reader of our output went away (``| head``): not an error of ours.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

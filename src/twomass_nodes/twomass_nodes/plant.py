@@ -1,0 +1,191 @@
+"""``twomass-plant``: the drive, its load machine and encoders as a ROS 2 node.
+
+Lockstep (default): the plant owns simulated time. It publishes
+/twomass/measurement(k), /clock(t_k) and /twomass/state(k), and advances to t_k+1 only once the
+controller's /twomass/command stamped t_k has arrived, so a run is deterministic and
+equals ``twomass simulate`` sample for sample. ``rate`` paces it to a real-time factor
+(0: as fast as the graph allows). Real-time: it advances every Ts of wall-clock time
+with the newest command it has (zero-order hold), like the rig's converter.
+
+The run begins when the parameter ``running`` becomes true (the launcher sets it once
+the graph is connected); after the scenario's last sample the node exits 0, unless
+``keep_running`` holds the last reference and load and carries on.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from twomass_bags.codec import JointStateCodec
+from twomass_common import scenarios, topics
+from twomass_nodes.executor import run_node
+from twomass_nodes.params import ConfigParameters, declare_value
+from twomass_nodes.qos import CLOCK_QOS
+from twomass_nodes.sample_node import SampleNode
+from twomass_nodes.wire import JointStateReader, clock_bytes
+from twomass_plant.params import PRESETS, preset
+from twomass_plant.plant import Plant
+
+__all__ = ["PlantNode", "main"]
+
+
+class PlantNode(SampleNode):
+    """Plant + load machine playing the scenario's mL; publishes what the sensors see."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare the parameters, build the plant, wire the topics."""
+        super().__init__("plant", **kwargs)  # kwargs: rclpy Node options (twomass-nodes)
+        scen = scenarios.load(declare_value(
+            self, "scenario", "closed_loop", "built-in scenario or scenario YAML file whose "
+            "load torque mL the load machine plays", read_only=True))
+        name = declare_value(self, "preset", "rig", "plant preset the parameters start "
+                             "from", choices=tuple(PRESETS), read_only=True)
+        self.params = ConfigParameters(self, preset(name), "plant", read_only=True)
+        p = self.params.cfg
+        self.set_period(p.Ts)
+        _, self.mLa, self.mLp = scen.samples(p.Ts)  # p.u. per sample
+        self.n = self.mLa.size
+        self.rate: float = declare_value(
+            self, "rate", 0.0, "lockstep real-time factor: 1 runs at wall-clock speed, "
+            "0 as fast as the graph allows", lo=0.0)
+        self.keep_running: bool = declare_value(
+            self, "keep_running", False, "after the scenario's end, hold its last values "
+            "and carry on instead of exiting", read_only=True)
+        self.timeout: float = declare_value(
+            self, "timeout", 10.0, "lockstep: end with an error when the command of a "
+            "sample has not arrived within this time", unit="s", lo=0.001)
+        self._start = bool(declare_value(
+            self, "running", False, "set true to start the run (the launcher does so once "
+            "every node is connected)"))
+        self.add_on_set_parameters_callback(self._on_set)
+
+        self.plant = Plant(p)
+        # Load the JIT kernels now, not in the first real-time period.
+        scratch = Plant(p)
+        scratch.outputs()
+        scratch.advance(0.0)
+        self.k = 0  # current sample
+        self.me_ref = 0.0  # p.u., newest command (held in real-time mode)
+        self._pending: float | None = None  # lockstep: command of sample k, not yet applied
+        self._started = False
+        self._t_wall0 = 0.0
+        self._t_sent = 0.0
+        self._meas_codec = JointStateCodec(topics.MEASUREMENT_NAMES)
+        self._state_codec = JointStateCodec(topics.STATE_NAMES)
+        self._cmd = JointStateReader(("me_ref",), topics.COMMAND)
+        self._clock_pub = None if self.realtime else self.create_publisher(Clock, topics.CLOCK,
+                                                                        CLOCK_QOS)
+        self._meas = self.sample_publisher(topics.MEASUREMENT)
+        self._state = self.sample_publisher(topics.STATE)
+        self.raw_subscription(topics.COMMAND, self._on_command)
+
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        """Start on ``running: true``; re-anchor the pacing when ``rate`` changes."""
+        for prm in params:
+            if prm.name == "running" and prm.value:
+                self._start = True
+            elif prm.name == "rate" and isinstance(prm.value, (int, float)) \
+                    and math.isfinite(prm.value) and prm.value >= 0:
+                self.rate = float(prm.value)
+                if self.rate > 0:
+                    self._t_wall0 = time.perf_counter() - self.k * self.Ts / self.rate
+        return SetParametersResult(successful=True)
+
+    def _load(self, k: int) -> tuple[float, float]:
+        """mL_active, mL_passive at sample k [p.u.]; the last value holds past the end."""
+        i = min(k, self.n - 1)
+        return float(self.mLa[i]), float(self.mLp[i])
+
+    def _publish_sample(self) -> None:
+        """Sample the sensors at t_k and publish clock, measurement and true state."""
+        mLa, mLp = self._load(self.k)
+        m = self.plant.outputs(mLa, mLp)
+        st = self.plant.state
+        if not all(math.isfinite(v) for v in (*m, *st)):
+            self.finish(1, f"plant state is not finite at t = {self.k * self.Ts:.4f} s")
+            return
+        t_ns = self.k * self.Ts_ns
+        # Measurement first: the estimators on its path have the most work to do.
+        self._meas.publish(self._meas_codec.encode_one(t_ns, m))  # type: ignore[arg-type]
+        if self._clock_pub is not None:
+            self._clock_pub.publish(clock_bytes(t_ns))  # type: ignore[arg-type]
+        self._state.publish(self._state_codec.encode_one(  # type: ignore[arg-type]
+            t_ns, tuple(float(v) for v in st)))
+        self._t_sent = time.monotonic()
+
+    def _advance(self, me_ref: float, periods: int = 1) -> None:
+        """Apply me_ref over ``periods`` periods, then publish the sample reached."""
+        for _ in range(periods):
+            mLa, mLp = self._load(self.k)
+            self.plant.advance(me_ref, mLa, mLp)
+            self.k += 1
+            if self.k >= self.n and not self.keep_running:
+                wall = time.perf_counter() - self._t_wall0
+                self.finish(0, f"run complete: {self.n} samples, {self.n * self.Ts:.3f} s "
+                            f"simulated in {wall:.3f} s "
+                            f"({self.n * self.Ts / max(wall, 1e-9):.2f}x real time)")
+                return
+        self._publish_sample()
+
+    def _on_command(self, raw: bytes) -> None:
+        """The controller's me_ref: in lockstep only the one for the current sample counts."""
+        t_ns, (me_ref,) = self._cmd.read(raw)
+        if self.realtime:
+            if math.isfinite(me_ref):
+                self.me_ref = me_ref
+            return
+        if not self._started or t_ns != self.k * self.Ts_ns or self._pending is not None:
+            return  # a repeat, or history handed to a late match
+        if not math.isfinite(me_ref):
+            self.finish(1, f"command at t = {self.k * self.Ts:.4f} s is not finite")
+            return
+        due = self._t_wall0 + (self.k + 1) * self.Ts / self.rate if self.rate > 0 else 0.0
+        if due > time.perf_counter():
+            self._pending = me_ref
+            self.wake_at = due
+        else:
+            self._advance(me_ref)
+
+    def poll(self) -> None:
+        """Start when asked, apply a paced command when due, detect a stalled graph."""
+        if self._start and not self._started:
+            self._started = True
+            self._t_wall0 = time.perf_counter()
+            self.get_logger().info(f"run started: {self.n} samples of {self.Ts * 1e3:g} ms "
+                                   f"({self.mode})")
+            if self.realtime:
+                self.start_realtime()
+            else:
+                self._publish_sample()
+            return
+        if not self._started or self.realtime:
+            return
+        if self._pending is not None and time.perf_counter() >= (self.wake_at or 0.0):
+            me_ref, self._pending, self.wake_at = self._pending, None, None
+            self._advance(me_ref)
+        elif self._pending is None and time.monotonic() - self._t_sent > self.timeout:
+            self.finish(1, f"no {topics.COMMAND} for t = {self.k * self.Ts:.4f} s within "
+                        f"{self.timeout:g} s: is the controller (and its feedback) running?")
+
+    def on_tick(self) -> None:
+        """Real-time period: advance with the newest command, publish the new sample.
+
+        Time does not wait for a late step: the periods it missed are integrated with
+        the held command too, and their samples are not measured (gaps in the stamps).
+        """
+        if self.k == 0 and self.plant.k == 0 and self._t_sent == 0.0:
+            self._publish_sample()
+        else:
+            self._advance(self.me_ref, 1 + self.skipped)
+
+
+def main() -> None:
+    """Console script ``twomass-plant``."""
+    sys.exit(run_node(PlantNode, prog="twomass-plant"))

@@ -1,0 +1,200 @@
+"""``twomass-recorder``: record every topic (or a chosen list) into a rosbag2 bag, CDR as received.
+
+Parameters: ``output`` (bag folder, required), ``topics`` (string array, empty = all
+topics, found again every ``discovery_period``), ``storage`` (mcap | sqlite3),
+``compress`` (zstd chunks, MCAP only), ``flush_period`` (s, bound on what a kill loses).
+SIGINT or SIGTERM closes the bag; the message count per topic goes to stdout.
+"""
+
+from __future__ import annotations
+
+import importlib
+import struct
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.topic_endpoint_info import TopicEndpointInfo
+from rosbags.interfaces import Qos
+
+from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
+from twomass_common.errors import BagError, TwomassError
+
+__all__ = ["RecorderNode", "main", "message_class"]
+
+# Infrastructure topics every node has; recorded only when asked for by name.
+_SKIPPED = ("/rosout", "/parameter_events")
+_DEPTH = 1000  # messages a subscription may queue while the bag flushes
+# Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
+_STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
+                          "diagnostic_msgs/msg/DiagnosticArray"})
+_STAMP = struct.Struct("<iI")
+
+
+def message_class(msgtype: str) -> Any:
+    """The rclpy message class of ``pkg/msg/Type``."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _offered_qos(info: TopicEndpointInfo) -> Qos:
+    """A publisher's offered QoS in the form metadata.yaml keeps."""
+    q = info.qos_profile
+    return make_qos(history=int(q.history), depth=int(q.depth), reliability=int(q.reliability),
+                    durability=int(q.durability), deadline_ns=q.deadline.nanoseconds,
+                    lifespan_ns=q.lifespan.nanoseconds, liveliness=int(q.liveliness),
+                    lease_ns=q.liveliness_lease_duration.nanoseconds,
+                    avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions)
+
+
+def _type_hash(info: TopicEndpointInfo) -> str | None:
+    """RIHS01 string of a publisher's type hash, if rclpy reports one."""
+    h = getattr(info, "topic_type_hash", None)
+    text = str(h) if h is not None else ""  # rclpy.type_hash.TypeHash prints as RIHS01_...
+    return text if text.startswith("RIHS01_") else None
+
+
+def _subscription_qos(pubs: Sequence[TopicEndpointInfo]) -> QoSProfile:
+    """QoS that matches every publisher: reliable / transient local only when all offer it."""
+    reliable = bool(pubs) and all(
+        p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+    latched = bool(pubs) and all(
+        p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class RecorderNode(Node):
+    """Subscribes raw to the topics it finds and hands the bytes to a ``BagRecorder``."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Read the parameters, open the bag and start discovering topics."""
+        super().__init__("twomass_recorder", **kwargs)
+        output = str(self.declare_parameter("output", "").value)
+        wanted = list(self.declare_parameter("topics", [""]).value or [])
+        storage = str(self.declare_parameter("storage", "mcap").value)
+        compress = bool(self.declare_parameter("compress", True).value)
+        flush = float(self.declare_parameter("flush_period", DEFAULT_FLUSH_PERIOD).value)
+        discovery = float(self.declare_parameter("discovery_period", 0.5).value)
+        if not output:
+            raise BagError("recorder: parameter 'output' is empty (expected a new bag folder)")
+        self.wanted = [t for t in wanted if t]
+        self.bag = BagRecorder(output, storage=storage, compress=compress, flush_period=flush)
+        self._subs: dict[str, Any] = {}
+        self._warned: set[str] = set()
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._stamp_ns = 0
+        if self._sim_time:
+            # Sim time comes from the recorded messages' own stamps (every sample topic
+            # carries t_k), not from rclpy's /clock subscription: one DDS delivery and
+            # one Python callback less per sample on a graph that is CPU bound.
+            self._time_source.detach_node()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # Wall-clock timers: with use_sim_time and no /clock yet, sim timers never fire.
+        self.create_timer(discovery, self._discover, clock=steady)
+        self.create_timer(min(flush / 2, 0.25), self.bag.poll, clock=steady)
+        self._discover()
+
+    def _log_time(self, msgtype: str) -> Callable[[bytes], int]:
+        """Log time of a message: wall clock, or on sim time its stamp (else the last one)."""
+        if not self._sim_time:
+            return lambda raw: time.time_ns()
+        if msgtype not in _STAMP_FIRST:
+            return lambda raw: self._stamp_ns
+
+        def stamp(raw: bytes) -> int:
+            sec, nsec = _STAMP.unpack_from(raw, 4)  # after the 4-byte CDR header
+            self._stamp_ns = max(self._stamp_ns, sec * 1_000_000_000 + nsec)
+            return self._stamp_ns
+        return stamp
+
+    def _discover(self) -> None:
+        """Subscribe to topics that appeared since the last look."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs:
+                continue
+            if self.wanted and topic not in self.wanted:
+                continue
+            if not self.wanted and topic in _SKIPPED:
+                continue
+            self._subscribe(topic, types[0])
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        pubs = self.get_publishers_info_by_topic(topic)
+        if not pubs:
+            return  # only subscribers so far: QoS unknown, look again later
+        if not self.bag.can_record(msgtype):
+            if topic not in self._warned:
+                self._warned.add(topic)
+                self.get_logger().warning(f"skipping {topic}: type {msgtype} unknown")
+            return
+        try:
+            cls = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError):
+            if topic not in self._warned:
+                self._warned.add(topic)
+                self.get_logger().warning(f"skipping {topic}: no Python type {msgtype}")
+            return
+        self.bag.add(topic, msgtype, qos=[_offered_qos(p) for p in pubs],
+                     type_hash=_type_hash(pubs[0]))
+        write, now = self.bag.write, self._log_time(msgtype)
+
+        def on_message(raw: bytes) -> None:
+            write(topic, now(raw), raw)
+
+        self._subs[topic] = self.create_subscription(
+            cls, topic, on_message, _subscription_qos(pubs), raw=True)
+        print(f"recording {topic} ({msgtype})", flush=True)
+
+
+def _report(bag: BagRecorder) -> None:
+    """The message count per topic, one line each, then the total."""
+    for topic in sorted(bag.counts):
+        print(f"  {topic}: {bag.counts[topic]}")
+    print(f"{bag.path}: {sum(bag.counts.values())} messages on {len(bag.counts)} topics",
+          flush=True)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM; bad parameters or a failed disk exit with 2."""
+    rclpy.init(args=list(argv) if argv is not None else sys.argv)
+    node: RecorderNode | None = None
+    code = 0
+    try:
+        node = RecorderNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # spin_once with a timeout: the EventsExecutor's spin() ignores signals.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except TwomassError as exc:
+        print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            try:
+                node.bag.close()
+            except TwomassError as exc:
+                if code == 0:
+                    print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
+                code = 2
+            _report(node.bag)
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
