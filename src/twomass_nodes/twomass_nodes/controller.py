@@ -25,6 +25,7 @@ from twomass_common.config import override
 from twomass_common.errors import ConfigError
 from twomass_control.controller import ControllerParams, SpeedController
 from twomass_nodes.executor import run_node
+from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
 from twomass_nodes.sample_node import SampleNode
 from twomass_nodes.wire import JointStateReader
@@ -33,6 +34,7 @@ __all__ = ["ControllerNode", "main"]
 
 FEEDBACK_BUILTIN = ("true", "none")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_NO_FEEDBACK = (0.0, 0.0)  # w2, ms passed on when nothing is fed back (k1 = k2 = 0)
 
 
 class ControllerNode(SampleNode):
@@ -67,17 +69,12 @@ class ControllerNode(SampleNode):
         self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
         self._fb_sub: Subscription | None = None
         self._fb = JointStateReader(("w2", "ms"))
+        self.join = SampleJoin(self._step, Ts_ns=self.Ts_ns, realtime=self.realtime)
+        self._rt_fb: Values = _NO_FEEDBACK
+        self.join.add("ref")
+        self.join.add("w1")
         self._subscribe_feedback()
         self.follow_sample_time()
-        # Lockstep buffers: stamp [ns] -> values of the sample still being gathered.
-        self.next_t = 0
-        self._refs: dict[int, float] = {}
-        self._w1s: dict[int, float] = {}
-        self._fbs: dict[int, tuple[float, float]] = {}
-        # Real-time: the newest of each.
-        self._w_ref = 0.0
-        self._w1: tuple[int, float] | None = None
-        self._w2_ms = (0.0, 0.0)
 
     # -- parameters -------------------------------------------------------------------
 
@@ -112,8 +109,10 @@ class ControllerNode(SampleNode):
         if self._fb_sub is not None:
             self.destroy_subscription(self._fb_sub)
             self._fb_sub = None
+        self.join.drop("fb")
         if self.feedback == "none":
             return
+        self.join.add("fb")
         topic = topics.STATE if self.feedback == "true" else topics.estimate_topic(
             self.feedback)
         reader = self._fb = JointStateReader(("w2", "ms"), topic)
@@ -132,10 +131,9 @@ class ControllerNode(SampleNode):
         if fb is not None:
             self._pending_fb = None
             self.get_logger().info(f"feedback {self.feedback} -> {fb} from t = "
-                                   f"{self.next_t / 1e9:.4f} s")
+                                   f"{(self.join.next_t or 0) / 1e9:.4f} s")
             self.feedback = fb
             self._codec = JointStateCodec(topics.COMMAND_NAMES, fb)
-            self._fbs.clear()
             self._subscribe_feedback()
         integ = self.ctrl.integ
         self.ctrl = SpeedController(self.params.cfg, feedbacks=self.feedback != "none")
@@ -144,36 +142,27 @@ class ControllerNode(SampleNode):
     # -- inputs -----------------------------------------------------------------------
 
     def _on_reference(self, raw: bytes) -> None:
-        t, (w_ref,) = self._ref.read(raw)
-        if self.realtime:
-            self._w_ref = w_ref
-        elif t >= self.next_t:
-            self._refs[t] = w_ref
-            self._try_step()
+        t, v = self._ref.read(raw)
+        self.join.offer("ref", t, v)
 
     def _on_measurement(self, raw: bytes) -> None:
-        t, (w1,) = self._meas.read(raw)
-        if self.realtime:
-            self._w1 = (t, w1)
-        elif t >= self.next_t:
+        t, v = self._meas.read(raw)
+        if not self.realtime:
             self.sample_time(t)
-            self._w1s[t] = w1
-            self._try_step()
+        self.join.offer("w1", t, v)
 
     def _on_feedback(self, raw: bytes, reader: JointStateReader) -> None:
         if reader is not self._fb:
             return  # queued for the source swapped away from: not this source's value
-        t, (w2, ms) = reader.read(raw)
-        if self.realtime:
-            self._w2_ms = (w2, ms)
-        elif t >= self.next_t:
-            self._fbs[t] = (w2, ms)
-            self._try_step()
+        t, v = reader.read(raw)
+        self.join.offer("fb", t, v)
 
     # -- stepping ---------------------------------------------------------------------
 
-    def _command(self, t: int, w_ref: float, w1: float, w2: float, ms: float) -> bool:
+    def _step(self, t: int, v: dict[str, Values]) -> bool:
         """Compute and publish command(t); False (and the node ends) if it is not finite."""
+        (w_ref,), (w1,) = v["ref"], v["w1"]
+        w2, ms = v.get("fb", _NO_FEEDBACK)
         me_ref = self.ctrl.step(w_ref, w1, w2, ms)
         if not math.isfinite(me_ref):
             self.finish(1, f"controller output is not finite at t = {t / 1e9:.4f} s "
@@ -182,40 +171,28 @@ class ControllerNode(SampleNode):
         self._pub.publish(self._codec.encode_one(t, (me_ref, w2, ms)))  # type: ignore[arg-type]
         return True
 
-    def _try_step(self) -> None:
-        """Lockstep: once every input of sample ``next_t`` is here, command it."""
-        t = self.next_t
-        if t not in self._refs or t not in self._w1s:
-            return
-        if self.feedback == "none":
-            w2, ms = 0.0, 0.0
-        elif t in self._fbs:
-            w2, ms = self._fbs.pop(t)
-        else:
-            return
-        if not self._command(t, self._refs.pop(t), self._w1s.pop(t), w2, ms):
-            return
-        self.next_t = t + self.Ts_ns
-        for buf in (self._refs, self._w1s, self._fbs):
-            for old in [s for s in buf if s < self.next_t]:
-                del buf[old]
-        self._try_step()  # inputs of the next sample may all be here already
-
     def poll(self) -> None:
         """Apply parameter changes between callbacks (the first sample not yet commanded)."""
         self._apply_changes()
         if not self.realtime:
-            self._try_step()
-        elif self._w1 is not None and self._rt_t0 is None:
+            self.join.try_step()
+        elif self._rt_t0 is None and self.join.newest("w1") is not None:
             self.start_realtime()
 
     def on_tick(self) -> None:
         """Real-time period: act on the newest reference, measurement and feedback."""
-        if self._w1 is None:
+        j = self.join
+        meas = j.newest("w1")
+        if meas is None:
             return
-        t, w1 = self._w1
-        w2, ms = self._w2_ms if self.feedback != "none" else (0.0, 0.0)
-        self._command(t, self._w_ref, w1, w2, ms)
+        ref, fb = j.newest("ref"), j.newest("fb")
+        if fb is not None:
+            self._rt_fb = fb[1]
+        values = {"ref": ref[1] if ref else (0.0,), "w1": meas[1]}
+        if self.feedback != "none":
+            # Until a new source delivers, its predecessor's newest value holds.
+            values["fb"] = self._rt_fb
+        self._step(meas[0], values)
 
 
 def main() -> None:

@@ -17,6 +17,7 @@ from twomass_common import topics
 from twomass_common.config import to_dict
 from twomass_estimators import registry
 from twomass_nodes.executor import run_node
+from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
 from twomass_nodes.sample_node import SampleNode
 from twomass_nodes.wire import JointStateReader
@@ -57,32 +58,34 @@ class EstimatorNode(SampleNode):
         self._pub = self.sample_publisher(self.topic)
         self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
         self.follow_sample_time()
-        self._last_t = -1
-        self._newest: tuple[int, float, float] | None = None
+        # A node started while the run goes on joins at the first sample it sees.
+        self.join = SampleJoin(self._step, Ts_ns=self.Ts_ns, realtime=self.realtime,
+                               first_t=None)
+        self.join.add("meas")
 
-    def _step(self, t: int, w1: float, me: float) -> None:
+    def _step(self, t: int, v: dict[str, Values]) -> bool:
         """One estimator step; a non-finite estimate ends the node instead of spreading."""
-        w2, ms = self.est.step(w1, me)
+        w2, ms = self.est.step(*v["meas"])
         if not (math.isfinite(w2) and math.isfinite(ms)):
             self.finish(1, f"estimator {self.est.name!r} returned a non-finite estimate "
                         f"at t = {t / 1e9:.4f} s")
-            return
+            return False
         self._pub.publish(self._codec.encode_one(t, (w2, ms)))  # type: ignore[arg-type]
+        return True
 
     def _on_measurement(self, raw: bytes) -> None:
-        t, (w1, me) = self._meas.read(raw)
+        t, v = self._meas.read(raw)
         if self.realtime:
-            self._newest = (t, w1, me)
             self.start_realtime()
-        elif t > self._last_t:  # a repeat (history to a late match) is not a new sample
-            self._last_t = t
+        else:
             self.sample_time(t)
-            self._step(t, w1, me)
+        self.join.offer("meas", t, v)
 
     def on_tick(self) -> None:
         """Real-time period: step on the newest measurement."""
-        if self._newest is not None:
-            self._step(*self._newest)
+        newest = self.join.newest("meas")
+        if newest is not None:
+            self._step(newest[0], {"meas": newest[1]})
 
 
 def main() -> None:

@@ -26,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 from twomass_bags.codec import JointStateCodec
 from twomass_common import scenarios, topics
 from twomass_nodes.executor import run_node
+from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
 from twomass_nodes.qos import CLOCK_QOS
 from twomass_nodes.sample_node import SampleNode
@@ -80,6 +81,10 @@ class PlantNode(SampleNode):
         self._meas_codec = JointStateCodec(topics.MEASUREMENT_NAMES)
         self._state_codec = JointStateCodec(topics.STATE_NAMES)
         self._cmd = JointStateReader(("me_ref",), topics.COMMAND)
+        self.join = SampleJoin(self._on_sample_command, Ts_ns=self.Ts_ns,
+                               realtime=self.realtime)
+        self.join.add("me_ref")
+        self.join.paused = True  # until the run starts
         self._clock_pub = None if self.realtime else self.create_publisher(Clock, topics.CLOCK,
                                                                         CLOCK_QOS)
         self._meas = self.sample_publisher(topics.MEASUREMENT)
@@ -135,28 +140,30 @@ class PlantNode(SampleNode):
         self._publish_sample()
 
     def _on_command(self, raw: bytes) -> None:
-        """The controller's me_ref: in lockstep only the one for the current sample counts."""
-        t_ns, (me_ref,) = self._cmd.read(raw)
-        if self.realtime:
-            if math.isfinite(me_ref):
-                self.me_ref = me_ref
-            return
-        if not self._started or t_ns != self.k * self.Ts_ns or self._pending is not None:
-            return  # a repeat, or history handed to a late match
+        """The controller's me_ref; the join keeps the one for the current sample."""
+        t_ns, v = self._cmd.read(raw)
+        self.join.offer("me_ref", t_ns, v)
+
+    def _on_sample_command(self, t_ns: int, v: dict[str, Values]) -> bool:
+        """Lockstep: command(k) is here; apply it now, or when the pacing says so."""
+        (me_ref,) = v["me_ref"]
         if not math.isfinite(me_ref):
-            self.finish(1, f"command at t = {self.k * self.Ts:.4f} s is not finite")
-            return
+            self.finish(1, f"command at t = {t_ns / 1e9:.4f} s is not finite")
+            return False
         due = self._t_wall0 + (self.k + 1) * self.Ts / self.rate if self.rate > 0 else 0.0
         if due > time.perf_counter():
             self._pending = me_ref
             self.wake_at = due
         else:
             self._advance(me_ref)
+        return self.exit_code is None
 
     def poll(self) -> None:
         """Start when asked, apply a paced command when due, detect a stalled graph."""
         if self._start and not self._started:
             self._started = True
+            self.join.add("me_ref")  # nothing sent before the start is ours
+            self.join.paused = False
             self._t_wall0 = time.perf_counter()
             self.get_logger().info(f"run started: {self.n} samples of {self.Ts * 1e3:g} ms "
                                    f"({self.mode})")
@@ -182,8 +189,11 @@ class PlantNode(SampleNode):
         """
         if self.k == 0 and self.plant.k == 0 and self._t_sent == 0.0:
             self._publish_sample()
-        else:
-            self._advance(self.me_ref, 1 + self.skipped)
+            return
+        cmd = self.join.newest("me_ref")
+        if cmd is not None and math.isfinite(cmd[1][0]):
+            self.me_ref = cmd[1][0]  # held until a newer one arrives (zero-order hold)
+        self._advance(self.me_ref, 1 + self.skipped)
 
 
 def main() -> None:

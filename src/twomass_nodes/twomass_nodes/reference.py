@@ -16,6 +16,7 @@ from rosgraph_msgs.msg import Clock
 from twomass_bags.codec import JointStateCodec
 from twomass_common import scenarios, topics
 from twomass_nodes.executor import run_node
+from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import declare_value
 from twomass_nodes.sample_node import SampleNode
 from twomass_nodes.wire import clock_stamp
@@ -38,7 +39,9 @@ class ReferenceNode(SampleNode):
         self.w_ref, _, _ = scen.samples(self.Ts)  # p.u. per sample
         self._codec = JointStateCodec(topics.REFERENCE_NAMES)
         self._pub = self.sample_publisher(topics.REFERENCE)
-        self._last_t = -1
+        self.join = SampleJoin(self._on_sample, Ts_ns=self.Ts_ns, realtime=False,
+                               first_t=None)
+        self.join.add("clock")
         self._k = 0
         self._start_sub: Subscription | None = None
         if self.realtime:
@@ -55,11 +58,12 @@ class ReferenceNode(SampleNode):
 
     def _on_clock(self, raw: bytes) -> None:
         """Lockstep: sample k began; its reference is due."""
-        t_ns = clock_stamp(raw)
-        if t_ns > self._last_t:  # a repeat (history to a late match) is not a new sample
-            self._last_t = t_ns
-            self.sample_time(t_ns)
-            self._publish(t_ns)
+        self.join.offer("clock", clock_stamp(raw), ())
+
+    def _on_sample(self, t_ns: int, _: dict[str, Values]) -> bool:
+        self.sample_time(t_ns)
+        self._publish(t_ns)
+        return True
 
     def _on_measurement(self, raw: bytes) -> None:
         """Real-time: the plant's first sample starts the reference's own schedule."""
