@@ -18,7 +18,6 @@ setup(
         "PyYAML",
         "rosbags",
         "mcap",
-        "zstandard",
     ],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_bags"]),
                 ("share/twomass_bags", ["package.xml"])],

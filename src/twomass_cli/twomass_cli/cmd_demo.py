@@ -29,6 +29,19 @@ def _summary(bag: Path) -> None:
             print(f"  {n:12s} {e2:11.3f} {es:11.3f}")
 
 
+def _invoke(argv: list[str]) -> int:
+    """Run a ``simulate`` or ``launch`` command line as ``twomass`` would (errors propagate)."""
+    # Not through twomass_cli.main, which imports this module: no import cycle.
+    from twomass_cli import cmd_launch, cmd_simulate
+
+    parser = argparse.ArgumentParser(prog="twomass")
+    sub = parser.add_subparsers(dest="command", required=True)
+    cmd_simulate.register(sub)
+    cmd_launch.register(sub)
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
 def _run(args: argparse.Namespace) -> int:
     from twomass_estimators import registry
 
@@ -41,18 +54,16 @@ def _run(args: argparse.Namespace) -> int:
     shown = [n for n in dict.fromkeys([feedback, "kalman"]) if n in names]
     common = ["--scenario", args.scenario, "--plant", args.plant, "--feedback", feedback,
               "--estimators", ",".join(shown)]
-    from twomass_cli.main import main
-
     if args.offline:
         print(f"twomass demo: offline simulator, {args.scenario} on the {args.plant} preset, "
               f"feedback from {feedback}")
-        rc = main(["simulate", *common, "--out", str(out)])
+        rc = _invoke(["simulate", *common, "--out", str(out)])
     else:
         print(f"twomass demo: the node graph ({args.graph}, lockstep), {args.scenario} on the "
               f"{args.plant} preset, feedback from {feedback}")
         # The `fast` graph keeps the sample loop (plant, reference, controller, fed-back
         # estimator) in one process: about twice real time on two cores.
-        rc = main(["launch", *common, "--graph", args.graph, "--record", str(out)])
+        rc = _invoke(["launch", *common, "--graph", args.graph, "--record", str(out)])
     if rc == 0:
         _summary(out)
     return rc
