@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +45,10 @@ READY_TIMEOUT = 60.0  # s for every process to start and connect (imports, DDS d
 STOP_TIMEOUT = 10.0  # s a node has to exit after SIGINT before it is killed
 RECORDER_DRAIN = 0.5  # s between the last node's exit and stopping the recorder
 SETTLE = 0.3  # s between "every endpoint visible" and the first sample: DDS matching
+# s to look for another graph on the domain before starting: loopback discovery
+# announces a participant within a few tens of ms, so this is ample.
+OTHERS_WAIT = 0.5
+LAUNCHER_PREFIX = "twomass_launch_"
 
 
 @dataclass
@@ -131,6 +136,7 @@ class _Graph:
         self.node: Any = None
         self.executor: Any = None
         self.diagnostics: dict[str, dict[str, str]] = {}
+        self.started = time.time_ns() // 1000  # us: orders launchers that start together
 
     # -- processes --------------------------------------------------------------------
 
@@ -225,7 +231,7 @@ class _Graph:
 
         if not rclpy.ok():
             rclpy.init(args=[])
-        self.node = rclpy.create_node(f"twomass_launch_{os.getpid()}")
+        self.node = rclpy.create_node(f"{LAUNCHER_PREFIX}{self.started}_{os.getpid()}")
         self.executor = make_executor()
         self.executor.add_node(self.node)
         if realtime:
@@ -254,6 +260,25 @@ class _Graph:
         end = time.monotonic() + seconds
         while (left := end - time.monotonic()) > 0:
             self.executor.spin_once(timeout_sec=min(left, 0.1))
+
+    def others(self) -> list[str]:
+        """What shows that another graph runs on this domain: its launcher, nodes, topics."""
+        names = [(ns.rstrip("/") + "/" + n) if ns not in ("", "/") else "/" + n
+                 for n, ns in self.node.get_node_names_and_namespaces()]
+        ours = {spec.fqn for spec in self.nodes}
+        # Of two launchers that start together, the later one gives way.
+        found = sorted({n for n in names if n in ours or _started_before(n, self.started)})
+        for topic in (topics.MEASUREMENT, topics.COMMAND):
+            if self.node.count_publishers(topic):
+                found.append(f"a publisher of {topic}")
+        return found
+
+    def duplicates(self) -> list[str]:
+        """Node names of this graph that are up more than once (a second graph's nodes)."""
+        names = [(ns.rstrip("/") + "/" + n) if ns not in ("", "/") else "/" + n
+                 for n, ns in self.node.get_node_names_and_namespaces()]
+        return sorted({n for n in names if names.count(n) > 1
+                       and n in {spec.fqn for spec in self.nodes}})
 
     def missing(self) -> list[str]:
         """What is not up yet: nodes, or a node's publications and subscriptions."""
@@ -314,6 +339,12 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
     scen = _scenario_for_nodes(cfg, scenario, run_dir)
     nodes = graphs.plan(spec, cfg, scenario=scen, mode=mode, rate=rate,
                         keep_running=keep_running, record=record, storage=storage)
+    _one_per_role(nodes, spec.name)
+    run_id = uuid.uuid4().hex[:12]
+    for node_spec in nodes:
+        if node_spec.role == "recorder":
+            # The recorder refuses the run record of any other run (two graphs, one domain).
+            node_spec.parameters["run_id"] = run_id
     n = cfg.scenario.n_samples(cfg.plant.Ts)
     res = LaunchResult(1, n, 0.0, logs=run_dir, samples_time=n * cfg.plant.Ts)
     g = _Graph(nodes, run_dir, out)
@@ -323,6 +354,10 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
         g.open_node(mode == "realtime")
         # Created first: a recorder subscribes to a topic once it sees its publisher.
         pub = g.node.create_publisher(String, topics.RUN_INFO, LATCHED_QOS)
+        g.spin(OTHERS_WAIT)
+        if others := g.others():
+            shutil.rmtree(run_dir, ignore_errors=True)
+            raise ConfigError(_busy_domain(dom, others))
         g.start()
         res.pids = {fqn: p.popen.pid for p in g.procs for fqn in p.fqns}
         # 1. every node up and connected
@@ -330,14 +365,20 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
         while missing := g.missing():
             if (d := g.dead()) is not None:
                 return _died(res, g, d, "while starting")
+            if dup := g.duplicates():
+                res.message = _busy_domain(dom, dup)
+                return res
             if time.monotonic() > end:
                 res.message = (f"graph not connected within {ready_timeout:g} s; waiting "
                                f"for: {'; '.join(missing)}")
                 return res
             g.spin(0.1)
+        if dup := g.duplicates():
+            res.message = _busy_domain(dom, dup)
+            return res
         # 2. the run record, latched, seen by the recorder before the first sample
         info = {**cfg.record(), "source": "launch", "samples": n, "mode": mode,
-                "graph": spec.name}
+                "graph": spec.name, "run_id": run_id}
         pub.publish(String(data=json.dumps(info, sort_keys=True)))
         g.spin(SETTLE)
         # 3. go
@@ -383,6 +424,34 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
             # Logs are kept only when something went wrong.
             shutil.rmtree(run_dir, ignore_errors=True)
             res.logs = None
+
+
+def _started_before(fqn: str, started_us: int) -> bool:
+    """Whether ``fqn`` is a launcher's node that started before ``started_us``."""
+    name = fqn.rsplit("/", 1)[-1]
+    if not name.startswith(LAUNCHER_PREFIX):
+        return False
+    stamp = name[len(LAUNCHER_PREFIX):].split("_", 1)[0]
+    return not stamp.isdigit() or int(stamp) < started_us
+
+
+def _busy_domain(dom: str, found: list[str]) -> str:
+    """The refusal when another graph runs on this domain, with how to pick another."""
+    other = (int(dom) + 1) % 233 if dom.isdigit() else 1
+    return (f"another twomass graph is running on ROS_DOMAIN_ID={dom} (found "
+            f"{', '.join(found[:4])}); stop it, or give this run a domain of its own, "
+            f"e.g. ROS_DOMAIN_ID={other} twomass launch ...")
+
+
+def _one_per_role(nodes: list[NodeLaunch], graph: str) -> None:
+    """A graph with two nodes in one role (two plants, two controllers...) is refused."""
+    seen: dict[str, str] = {}
+    for spec in nodes:
+        if spec.role in ("plant", "controller", "reference", "recorder"):
+            if spec.role in seen:
+                raise ConfigError(f"graph {graph!r}: two {spec.role} nodes ({seen[spec.role]} "
+                                  f"and {spec.fqn}); expected one node per role")
+            seen[spec.role] = spec.fqn
 
 
 def _died(res: LaunchResult, g: _Graph, d: _Proc, when: str) -> LaunchResult:

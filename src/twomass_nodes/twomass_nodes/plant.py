@@ -36,6 +36,8 @@ from twomass_plant.plant import Plant
 
 __all__ = ["PlantNode", "main"]
 
+ALONE_CHECK_PERIOD = 0.5  # s of wall-clock time between two looks for a second graph
+
 
 class PlantNode(SampleNode):
     """Plant + load machine playing the scenario's mL; publishes what the sensors see."""
@@ -76,6 +78,7 @@ class PlantNode(SampleNode):
         self.me_ref = 0.0  # p.u., newest command (held in real-time mode)
         self._pending: float | None = None  # lockstep: command of sample k, not yet applied
         self._started = False
+        self._next_alone_check = 0.0
         self._t_wall0 = 0.0
         self._t_sent = 0.0
         self._meas_codec = JointStateCodec(topics.MEASUREMENT_NAMES)
@@ -158,8 +161,28 @@ class PlantNode(SampleNode):
             self._advance(me_ref)
         return self.exit_code is None
 
+    def _alone(self) -> bool:
+        """One plant and one controller on the domain; else end the run, saying why.
+
+        A second publisher of the measurement (another graph's plant) or of the command
+        (a second controller) would mix two runs' samples without an error anywhere.
+        """
+        now = time.monotonic()
+        if now < self._next_alone_check:
+            return True
+        self._next_alone_check = now + ALONE_CHECK_PERIOD
+        for topic, who in ((topics.MEASUREMENT, "plants"), (topics.COMMAND, "controllers")):
+            n = self.count_publishers(topic)
+            if n > 1:
+                self.finish(1, f"{n} nodes publish {topic} ({who}): another graph runs on "
+                            "this ROS_DOMAIN_ID, or the graph has two; one run per domain")
+                return False
+        return True
+
     def poll(self) -> None:
         """Start when asked, apply a paced command when due, detect a stalled graph."""
+        if not self._alone():
+            return
         if self._start and not self._started:
             self._started = True
             self.join.add("me_ref")  # nothing sent before the start is ours

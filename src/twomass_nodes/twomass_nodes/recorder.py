@@ -9,6 +9,7 @@ SIGINT or SIGTERM closes the bag; the message count per topic goes to stdout.
 from __future__ import annotations
 
 import importlib
+import json
 import struct
 import sys
 import time
@@ -25,6 +26,7 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rosbags.interfaces import Qos
 
 from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
+from twomass_common import topics
 from twomass_common.errors import BagError, TwomassError
 
 __all__ = ["RecorderNode", "main", "message_class"]
@@ -85,6 +87,9 @@ class RecorderNode(Node):
         compress = bool(self.declare_parameter("compress", True).value)
         flush = float(self.declare_parameter("flush_period", DEFAULT_FLUSH_PERIOD).value)
         discovery = float(self.declare_parameter("discovery_period", 0.5).value)
+        # Set by the launcher: the run record of any other run is refused.
+        self.run_id = str(self.declare_parameter("run_id", "").value)
+        self.failure = ""
         if not output:
             raise BagError("recorder: parameter 'output' is empty (expected a new bag folder)")
         self.wanted = [t for t in wanted if t]
@@ -151,9 +156,31 @@ class RecorderNode(Node):
         def on_message(raw: bytes) -> None:
             write(topic, now(raw), raw)
 
+        if topic == topics.RUN_INFO and self.run_id:
+            def on_run_info(raw: bytes) -> None:
+                other = _run_id_of(raw)
+                if other != self.run_id:
+                    # Samples of two runs in one bag could not be told apart: stop here.
+                    self.failure = (f"a second run (run_id {other or '?'}) publishes "
+                                    f"{topics.RUN_INFO} on this domain; expected only run "
+                                    f"{self.run_id}: two graphs on one ROS_DOMAIN_ID")
+                    return
+                write(topic, now(raw), raw)
+            on_message = on_run_info
+
         self._subs[topic] = self.create_subscription(
             cls, topic, on_message, _subscription_qos(pubs), raw=True)
         print(f"recording {topic} ({msgtype})", flush=True)
+
+
+def _run_id_of(raw: bytes) -> str:
+    """``run_id`` of a raw std_msgs/String run record (JSON), or '' if it has none."""
+    try:
+        (n,) = struct.unpack_from("<I", raw, 4)
+        info = json.loads(raw[8:8 + n - 1].decode())
+        return str(info.get("run_id", "")) if isinstance(info, dict) else ""
+    except (struct.error, UnicodeDecodeError, ValueError):
+        return ""
 
 
 def _report(bag: BagRecorder) -> None:
@@ -174,8 +201,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         executor = EventsExecutor()
         executor.add_node(node)
         # spin_once with a timeout: the EventsExecutor's spin() ignores signals.
-        while rclpy.ok():
+        while rclpy.ok() and not node.failure:
             executor.spin_once(timeout_sec=0.1)
+        if node.failure:
+            raise BagError(node.failure)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except TwomassError as exc:
