@@ -53,6 +53,7 @@ class RunWriter:
             self._writer.open()
         except OSError as exc:
             raise BagError(f"output bag '{self.path}': cannot write ({exc.strerror})") from None
+        mcapbulk.install_crc(self._writer)
 
     def add(self, topic: str, msgtype: str, *, qos: Sequence[Any] = ()) -> None:
         """Declare a topic before its first message."""

@@ -1,4 +1,9 @@
-"""``twomass bag info``: what a bag holds (storage, duration, start/end, topics), text or JSON."""
+"""``twomass bag info``: what a bag holds (storage, duration, start/end, topics), text or JSON.
+
+Counts and times are those of the storage file, read through, not metadata.yaml's
+claims; a bag whose metadata.yaml disagrees or whose file is damaged is an error that
+says what ``twomass bag repair`` would recover.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,7 @@ from typing import Any
 import yaml
 
 from twomass_bags.bagio import open_reader
+from twomass_bags.health import inspect
 from twomass_common.errors import BagError
 
 __all__ = ["bag_info", "format_info"]
@@ -30,12 +36,14 @@ def _storage_identifier(path: Path) -> str:
 def bag_info(path: str | Path) -> dict[str, Any]:
     """Storage, timing and topics of a bag as plain data (the ``--json`` document)."""
     p = Path(path)
+    health = inspect(p)
+    if health.problems:
+        raise BagError(f"bag '{p}': {'; '.join(health.problems)}; {health.verdict()}")
     reader = open_reader(p)
     try:
-        count = reader.message_count
-        # rosbags' end_time is one past the last stamp.
-        start, end = (reader.start_time, reader.end_time - 1) if count else (0, 0)
-        topics = [{"name": c.topic, "type": c.msgtype, "count": c.msgcount,
+        count = health.total
+        start, end = (health.t_min or 0, health.t_max or 0) if count else (0, 0)
+        topics = [{"name": c.topic, "type": c.msgtype, "count": health.counts.get(c.topic, 0),
                    "type_hash": c.digest,
                    "serialization_format": getattr(c.ext, "serialization_format", "cdr")}
                   for c in sorted(reader.connections, key=lambda c: c.topic)]

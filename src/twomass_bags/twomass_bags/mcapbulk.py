@@ -3,14 +3,18 @@
 rosbags writes one message per Python call (about 6 us each here); a simulated run is
 known whole in advance and every message of a topic has the same size, so the MCAP
 message records of many samples are laid out with numpy and handed to the rosbags
-storage writer chunk by chunk. This leans on the internals of the pinned rosbags 0.11.9
-(``McapWriter.chunk``, ``close_chunk``); ``supported()`` checks them, and callers fall back
-to the one-message-at-a-time path when they are not there.
+storage writer chunk by chunk. Chunks are bounded (at most 1 s of samples and at most
+1 MiB), so a damaged chunk costs at most a second of a run, and every chunk written here
+carries the CRC32 of its data (rosbags writes 0 = none), so a repair can tell an intact
+chunk from a damaged one that still decompresses. This leans on the internals of the
+pinned rosbags 0.11.9 (``McapWriter.chunk``, ``close_chunk``); ``supported()`` checks them,
+and callers fall back to the one-message-at-a-time path when they are not there.
 """
 
 from __future__ import annotations
 
 import struct
+import zlib
 from collections import defaultdict
 from collections.abc import Sequence
 from io import BytesIO
@@ -20,10 +24,11 @@ from rosbags.interfaces import Connection
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 
-__all__ = ["supported", "write_samples"]
+__all__ = ["CHUNK_NS", "install_crc", "supported", "write_samples"]
 
 _HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, record length, channel, sequence, log and publish time
 _CHUNK_BYTES = 1 << 20  # what rosbags uses: close a chunk past 1 MiB
+CHUNK_NS = 1_000_000_000  # and at most 1 s of samples in one chunk
 
 
 def supported(writer: Writer) -> bool:
@@ -35,6 +40,13 @@ def supported(writer: Writer) -> bool:
             and hasattr(writer, "counts"))
 
 
+def install_crc(writer: Writer) -> None:
+    """Make ``writer``'s MCAP storage close every chunk through ``_close_chunk`` (with CRC)."""
+    st = getattr(writer, "storage", None)
+    if supported(writer) and isinstance(st, McapWriter):
+        st.close_chunk = lambda: _close_chunk(st)  # type: ignore[method-assign]
+
+
 def _record(op: int, body: bytes) -> bytes:
     return bytes([op]) + struct.pack("<Q", len(body)) + body
 
@@ -42,14 +54,16 @@ def _record(op: int, body: bytes) -> bytes:
 def _close_chunk(st: McapWriter) -> None:
     """``McapWriter.close_chunk`` with the message indexes packed by numpy.
 
-    The records are byte for byte what rosbags writes (Chunk, Message Index, and the
-    Chunk Index kept for the summary); only the per-message Python loop is gone.
+    The records are laid out as rosbags writes them (Chunk, Message Index, and the Chunk
+    Index kept for the summary) with one difference: the chunk carries the CRC32 of its
+    uncompressed data, which MCAP readers check and rosbags leaves 0.
     """
     chunk = st.chunk
     data = chunk.bio.getvalue()
     compressed = st.compressor(data)
     comp = st.compression.encode()
-    body = (struct.pack("<QQQI", chunk.message_start_time, chunk.message_end_time, len(data), 0)
+    body = (struct.pack("<QQQI", chunk.message_start_time, chunk.message_end_time, len(data),
+                        zlib.crc32(data))
             + struct.pack("<I", len(comp)) + comp + struct.pack("<Q", len(compressed))
             + compressed)
     chunk_start = st.bio.tell()
@@ -98,20 +112,28 @@ def write_samples(writer: Writer, conns: Sequence[Connection], t_ns: np.ndarray,
         rec[:, 15:23] = t8
         rec[:, 23:31] = t8
         rec[:, 31:31 + size] = r
-    per_chunk = max(1, _CHUNK_BYTES // stride)
     times = [int(t) for t in t_ns]
-    for a in range(0, n, per_chunk):
-        b = min(n, a + per_chunk)
+    a = 0
+    while a < n:
         chunk = st.chunk
         base = chunk.bio.tell()
+        # Rows that fit the open chunk: 1 MiB, and 1 s from its first message.
+        t_first = min(chunk.message_start_time, times[a])
+        b = min(n, a + max(1, (_CHUNK_BYTES - base) // stride),
+                int(np.searchsorted(t_ns, t_first + CHUNK_NS, side="left")))
+        if b <= a and base:  # the open chunk is full already
+            _close_chunk(st)
+            continue
+        b = max(b, a + 1)
         chunk.bio.write(recs[a:b].tobytes())
         for c, conn in enumerate(conns):
             offs = range(base + int(starts[c]), base + int(starts[c]) + (b - a) * stride, stride)
             chunk.msgs[conn.id].extend(zip(times[a:b], offs, strict=True))
         chunk.message_start_time = min(chunk.message_start_time, times[a])
         chunk.message_end_time = max(chunk.message_end_time, times[b - 1])
-        if chunk.bio.tell() > _CHUNK_BYTES:
+        if b < n:  # full: the next rows start a new chunk
             _close_chunk(st)
+        a = b
     st.message_start_time = min(st.message_start_time, times[0])
     st.message_end_time = max(st.message_end_time, times[-1])
     for conn in conns:

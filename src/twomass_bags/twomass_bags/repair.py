@@ -1,9 +1,12 @@
-"""``twomass bag repair``: turn a bag left by a killed recorder into a complete, readable bag.
+"""``twomass bag repair``: rebuild a damaged bag from every intact record it still holds.
 
-A killed recorder leaves its storage file without index or footer and no
-``metadata.yaml``. Every complete MCAP chunk (the recorder closes one at least every
-flush period) and every committed sqlite3 row is read back and written into a fresh
-bag in the same storage; the damaged folder is kept next to it as ``BAG.damaged``.
+Whatever is damaged (a bad magic or header, a corrupt chunk in the middle, a cut-off
+end, a missing summary or footer, a missing or corrupt ``metadata.yaml``), every intact
+MCAP chunk and message record (``salvage.McapScan``) or every committed sqlite3 row is
+written into a fresh bag of the same storage and name. The original is replaced only
+when the new bag holds at least as many messages as a plain read of the original gives;
+it is kept as ``BAG.damaged`` unless ``keep_backup`` is False. Otherwise the original
+stays untouched and the repair is an error.
 """
 
 from __future__ import annotations
@@ -13,16 +16,22 @@ import sqlite3
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
+import yaml
 from rosbags.interfaces import Connection, Qos
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, Writer
 from rosbags.rosbag2.metadata import parse_qos
 
-from twomass_bags.bagio import STORAGES, open_reader
+from twomass_bags import mcapbulk
+from twomass_bags.bagio import RUN_INFO_KEY, STORAGES
 from twomass_bags.codec import typestore
+from twomass_bags.health import inspect, read_metadata, storage_file
+from twomass_bags.salvage import McapChannel, McapScan, plain_mcap_count
+from twomass_common import topics
 from twomass_common.errors import BagError
 
-__all__ = ["RepairReport", "needs_repair", "repair"]
+__all__ = ["RepairReport", "needs_repair", "plain_read_count", "repair"]
 
 
 @dataclass(frozen=True)
@@ -32,163 +41,261 @@ class _Topic:
     msgdef: str
     rihs01: str
     qos: list[Qos]
-
-
-# What a storage scan yields: a topic declaration, a message, or the end (True = clean).
-_Item = _Topic | tuple[_Topic, int, bytes] | bool
+    serialization: str = "cdr"
 
 
 @dataclass
 class RepairReport:
-    """What a repair recovered."""
+    """What a repair recovered, what it could not, and where the original went."""
 
     path: Path
     storage: str
     counts: dict[str, int] = field(default_factory=dict)
+    lost: dict[str, int] = field(default_factory=dict)  # per topic, where the bag says more
+    damage: list[str] = field(default_factory=list)  # one line per damaged range
+    plain: int = 0  # messages a plain read of the original gives
     backup: Path | None = None
-    complete: bool = False  # the storage file ended cleanly (nothing was cut off)
-
-
-def _storage_file(bag: Path) -> tuple[str, Path]:
-    """The one storage file of a bag folder and its storage name."""
-    if not bag.exists():
-        raise BagError(f"bag '{bag}' does not exist")
-    if not bag.is_dir():
-        raise BagError(f"'{bag}' is not a rosbag2 bag: expected a bag folder")
-    found = [(s, f) for s, ext in (("mcap", "*.mcap"), ("sqlite3", "*.db3"))
-             for f in sorted(bag.glob(ext))]
-    if not found:
-        raise BagError(f"'{bag}' is not a rosbag2 bag: no .mcap or .db3 file in it")
-    if len(found) > 1:
-        raise BagError(f"bag '{bag}' has {len(found)} storage files (expected one; split "
-                       "bags are not repaired)")
-    return found[0]
+    complete: bool = False  # the original storage file had no damage at all
 
 
 def needs_repair(bag: str | Path) -> bool:
-    """True when the bag does not open as it is."""
-    try:
-        reader = open_reader(bag)
-    except BagError:
-        return True
-    try:
-        for _ in reader.messages():
+    """True when the bag is damaged or its metadata.yaml disagrees with its storage file."""
+    return bool(inspect(bag).problems)
+
+
+def plain_read_count(bag: str | Path) -> int:
+    """Messages a plain reader (rosbags, or the mcap reader) gets before its first error."""
+    path = Path(bag)
+    storage, file = storage_file(path)
+    best = 0
+    if (path / "metadata.yaml").exists():
+        n = 0
+        try:
+            with Reader(path) as reader:
+                for _ in reader.messages():
+                    n += 1
+        except Exception:  # whatever a damaged bag makes rosbags raise: stop there
             pass
-    except Exception:  # damaged data behind an intact header
-        return True
-    finally:
-        reader.close()
-    return False
+        best = n
+    if storage == "mcap":
+        best = max(best, plain_mcap_count(file))
+    else:
+        try:
+            con = sqlite3.connect(f"file:{file}?mode=ro", uri=True)
+            try:
+                best = max(best, int(con.execute("SELECT COUNT(*) FROM messages")
+                                     .fetchone()[0]))
+            finally:
+                con.close()
+        except sqlite3.DatabaseError:
+            pass
+    return best
 
 
-def _rihs01(msgtype: str, stored: str) -> str:
+def _rihs01(msgtype: str, stored: str, msgdef: str) -> str:
+    """The type hash: stored with the topic, else computed from the type's definition."""
     if stored.startswith("RIHS01_"):
         return stored
     ts = typestore()
     if msgtype in ts.fielddefs:
         return ts.hash_rihs01(msgtype)
+    if msgdef:
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+        try:
+            own = get_typestore(Stores.ROS2_JAZZY)
+            own.register(get_types_from_msg(msgdef, msgtype))
+            return own.hash_rihs01(msgtype)
+        except Exception:  # a definition rosbags cannot parse: no hash to be had
+            pass
     raise BagError(f"type {msgtype} is unknown and the bag keeps no type hash for it")
 
 
-def _mcap_messages(path: Path) -> Iterator[_Item]:
-    """Messages of the complete MCAP records; yields True at a clean end, False when cut."""
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, DataEnd, Footer, Message, Schema
-    from mcap.stream_reader import StreamReader
-
-    schemas: dict[int, Schema] = {}
-    topics: dict[int, _Topic] = {}
-    with path.open("rb") as f:
-        reader = StreamReader(f, record_size_limit=2**30)
-        try:
-            for rec in reader.records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    schema = schemas.get(rec.schema_id)
-                    if schema is None:
-                        raise BagError(f"bag file '{path}': channel {rec.topic} has no schema")
-                    qos_text = rec.metadata.get("offered_qos_profiles", "")
-                    topics[rec.id] = _Topic(
-                        rec.topic, schema.name, schema.data.decode(),
-                        _rihs01(schema.name, rec.metadata.get("topic_type_hash", "")),
-                        parse_qos(qos_text) if qos_text else [])
-                    yield topics[rec.id]
-                elif isinstance(rec, Message):
-                    if rec.channel_id in topics:
-                        yield topics[rec.channel_id], rec.log_time, rec.data
-                elif isinstance(rec, (DataEnd, Footer)):
-                    yield True
-                    return
-        except (McapError, EOFError, ValueError, OSError):
-            pass  # cut off here: everything before it is complete
-    yield False
+def _yaml_topics(meta: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
+    """topic_metadata of metadata.yaml by topic name (empty when there is none)."""
+    if meta is None:
+        return {}
+    out = {}
+    for t in meta.get("topics_with_message_count") or []:
+        tm = t["topic_metadata"]
+        if isinstance(tm, dict):
+            out[str(tm["name"])] = tm
+    return out
 
 
-def _sqlite_messages(path: Path) -> Iterator[_Item]:
+def _qos(text: Any) -> list[Qos]:
+    if not text:
+        return []
+    try:
+        return parse_qos(text if isinstance(text, str) else yaml.safe_dump(text))
+    except Exception:  # QoS text that does not parse is left out, not fatal
+        return []
+
+
+def _mcap_topic(scan: McapScan, ch: McapChannel, yml: dict[str, dict[str, Any]]) -> _Topic:
+    """Everything a rosbags connection needs for one channel, from the file or the yaml."""
+    meta = yml.get(ch.topic, {})
+    schema = scan.schemas.get(ch.schema_id)
+    msgtype = schema.name if schema is not None else str(meta.get("type", ""))
+    if not msgtype:
+        raise BagError(f"topic {ch.topic}: its type was in a damaged part of the bag and "
+                       "metadata.yaml does not name it")
+    msgdef = schema.data.decode(errors="replace") if schema is not None else ""
+    if not msgdef and msgtype in typestore().fielddefs:
+        msgdef, _ = typestore().generate_msgdef(msgtype, ros_version=2)
+    stored = ch.metadata.get("topic_type_hash", "") or str(meta.get("type_description_hash",
+                                                                    ""))
+    qos_text = ch.metadata.get("offered_qos_profiles") or meta.get("offered_qos_profiles")
+    return _Topic(ch.topic, msgtype, msgdef, _rihs01(msgtype, stored, msgdef), _qos(qos_text),
+                  ch.message_encoding or "cdr")
+
+
+def _mcap_items(scan: McapScan, yml: dict[str, dict[str, Any]], skipped: list[str]
+                ) -> Iterator[_Topic | tuple[_Topic, int, bytes]]:
+    """Topics and messages of the intact records, topics declared before their messages."""
+    known: dict[int, _Topic | None] = {}
+    for cid, t, data in scan.messages():
+        if cid not in known:
+            try:
+                known[cid] = _mcap_topic(scan, scan.channels[cid], yml)
+            except BagError as exc:
+                known[cid] = None
+                skipped.append(str(exc))
+            if known[cid] is not None:
+                yield known[cid]  # type: ignore[misc]
+        topic = known[cid]
+        if topic is not None:
+            yield topic, t, data
+    for cid, ch in sorted(scan.channels.items()):  # topics without a message left
+        if cid not in known:
+            try:
+                empty = _mcap_topic(scan, ch, yml)
+            except BagError:
+                continue  # an empty topic of unknown type: nothing to keep
+            yield empty
+
+
+def _sqlite_items(path: Path) -> Iterator[_Topic | tuple[_Topic, int, bytes]]:
     """Committed rows of a recorder's sqlite3 file (a killed writer keeps its commits)."""
     try:
         con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
         defs = {row[0]: row[1] for row in con.execute(
             "SELECT topic_type, encoded_message_definition FROM message_definitions")}
-        topics: dict[int, _Topic] = {}
+        found: dict[int, _Topic] = {}
         for tid, name, msgtype, qos_text, thash in con.execute(
                 "SELECT id, name, type, offered_qos_profiles, type_description_hash "
                 "FROM topics"):
-            topics[tid] = _Topic(name, msgtype, defs.get(msgtype, ""), _rihs01(msgtype, thash),
-                                 parse_qos(qos_text) if qos_text else [])
-            yield topics[tid]
+            msgdef = defs.get(msgtype, "")
+            found[tid] = _Topic(name, msgtype, msgdef, _rihs01(msgtype, thash or "", msgdef),
+                                _qos(qos_text))
+            yield found[tid]
         for tid, t_ns, data in con.execute(
                 "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id"):
-            if tid in topics:
-                yield topics[tid], int(t_ns), bytes(data)
+            if tid in found:
+                yield found[tid], int(t_ns), bytes(data)
         con.close()
     except sqlite3.DatabaseError as exc:
         raise BagError(f"bag file '{path}' is not a readable sqlite3 bag ({exc})") from None
-    yield True
+
+
+def _custom_data(meta: dict[str, Any] | None, scan: McapScan | None,
+                 run_info: str | None) -> dict[str, str]:
+    """custom_data to carry over: metadata.yaml's, else the copy MCAP keeps, else run_info."""
+    for source in (meta, _mcap_metadata(scan)):
+        if source and isinstance(source.get("custom_data"), dict):
+            return {str(k): str(v) for k, v in source["custom_data"].items()}
+    return {RUN_INFO_KEY: run_info} if run_info else {}
+
+
+def _mcap_metadata(scan: McapScan | None) -> dict[str, Any] | None:
+    """The metadata.yaml that rosbag2 writers also store inside the MCAP file."""
+    if scan is None or "rosbag2" not in scan.metadata:
+        return None
+    try:
+        doc = yaml.safe_load(scan.metadata["rosbag2"].get("serialized_metadata", ""))
+        info = doc.get("rosbag2_bagfile_information", doc)
+        return info if isinstance(info, dict) else None
+    except (yaml.YAMLError, AttributeError):
+        return None
+
+
+def _string_data(raw: bytes) -> str | None:
+    try:
+        return str(typestore().deserialize_cdr(raw, topics.STRING).data)  # type: ignore[attr-defined]
+    except Exception:  # not a String after all: no run_info to carry over
+        return None
+
+
+def _count(bag: Path) -> int:
+    """Messages of a freshly written bag, read back with rosbags."""
+    with Reader(bag) as reader:
+        return sum(1 for _ in reader.messages())
 
 
 def repair(bag: str | Path, *, compress: bool = True, keep_backup: bool = True) -> RepairReport:
-    """Rebuild ``bag`` from what its storage file holds; the old folder becomes BAG.damaged."""
+    """Rebuild ``bag`` from its intact records; the original becomes BAG.damaged."""
     path = Path(bag)
-    storage, file = _storage_file(path)
-    tmp = path.with_name(path.name + ".repairing")
+    storage, file = storage_file(path)
+    work = path.with_name(f".{path.name}.repairing")
     backup = path.with_name(path.name + ".damaged")
-    for p in (tmp, backup):
+    for p in (work, backup):
         if p.exists():
             raise BagError(f"'{p}' is in the way (remove it to repair '{path}')")
-    source = _mcap_messages(file) if storage == "mcap" else _sqlite_messages(file)
-    writer = Writer(tmp, version=9, storage_plugin=STORAGES[storage])
-    if compress and storage == "mcap":
-        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    report = RepairReport(path, storage)
+    health = inspect(path)
+    plain = plain_read_count(path)
+    meta, _ = read_metadata(path)
+    yml = _yaml_topics(meta)
+    scan = McapScan(file) if storage == "mcap" else None
+    skipped: list[str] = []
+    source = _mcap_items(scan, yml, skipped) if scan is not None else _sqlite_items(file)
+    work.mkdir()
+    tmp = work / path.name  # the storage file is named after the bag, as rosbags does
+    report = RepairReport(path, storage, plain=plain)
+    run_info: str | None = None
     try:
+        writer = Writer(tmp, version=9, storage_plugin=STORAGES[storage])
+        if compress and storage == "mcap":
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         writer.open()
+        mcapbulk.install_crc(writer)
         conns: dict[str, Connection] = {}
         for item in source:
-            if isinstance(item, bool):
-                report.complete = item
-                break
             if isinstance(item, _Topic):
                 if item.name not in conns:
                     conns[item.name] = writer.add_connection(
                         item.name, item.msgtype, msgdef=item.msgdef or None,
-                        rihs01=item.rihs01, offered_qos_profiles=item.qos,
-                        typestore=typestore())
+                        rihs01=item.rihs01, serialization_format=item.serialization,
+                        offered_qos_profiles=item.qos, typestore=typestore())
                     report.counts[item.name] = 0
                 continue
             topic, t_ns, data = item
             writer.write(conns[topic.name], t_ns, data)
             report.counts[topic.name] += 1
+            if topic.name == topics.RUN_INFO and topic.msgtype == topics.STRING:
+                run_info = _string_data(data)
+        for key, value in _custom_data(meta, scan, run_info).items():
+            writer.set_custom_data(key, value)
         writer.close()
+        written = _count(tmp)
     except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise BagError(f"repairing '{path}': cannot write '{tmp}' ({exc.strerror})") from None
+        shutil.rmtree(work, ignore_errors=True)
+        raise BagError(f"repairing '{path}': cannot write '{work}' ({exc.strerror}); the "
+                       "original is unchanged") from None
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(work, ignore_errors=True)
         raise
+    report.complete = not health.damage and not health.problems
+    report.damage = health.damage_lines() + [f"left out: {w}" for w in skipped]
+    report.lost = {t: n - report.counts.get(t, 0) for t, n in (health.expected or {}).items()
+                   if n > report.counts.get(t, 0)}
+    if written == 0 or written < plain:
+        shutil.rmtree(work, ignore_errors=True)
+        why = ("no intact message was found" if written == 0 else
+               f"the repaired bag would hold {written} messages, a plain read gives {plain}")
+        raise BagError(f"repairing '{path}': {why}; the original is kept unchanged")
     path.rename(backup)
     tmp.rename(path)
+    work.rmdir()
     if keep_backup:
         report.backup = backup
     else:

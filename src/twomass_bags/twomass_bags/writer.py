@@ -29,6 +29,7 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, Writer
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 
+from twomass_bags import mcapbulk
 from twomass_bags.bagio import STORAGES
 from twomass_bags.codec import typestore
 from twomass_common.errors import BagError
@@ -98,6 +99,7 @@ class BagRecorder:
             self._writer.open()
         except OSError as exc:
             raise _os_error(self.path, exc) from None
+        mcapbulk.install_crc(self._writer)  # chunks with CRC: repair tells intact from damaged
         self._conns: dict[str, Connection] = {}
         self.counts: dict[str, int] = {}
         self.types: dict[str, str] = {}

@@ -67,11 +67,21 @@ def _repair(args: argparse.Namespace) -> int:
         print(f"{args.bag}: complete, nothing to repair")
         return 0
     rep = repair(args.bag, compress=not args.no_compress, keep_backup=not args.no_backup)
-    for topic in sorted(rep.counts):
-        print(f"  {topic}: {rep.counts[topic]}")
-    end = "ended cleanly" if rep.complete else "was cut off; the incomplete tail is dropped"
-    print(f"{rep.path}: {sum(rep.counts.values())} messages recovered ({rep.storage}; the "
-          f"file {end})" + (f"; damaged original kept in {rep.backup}" if rep.backup else ""))
+    for topic in sorted(rep.counts.keys() | rep.lost.keys()):
+        lost = rep.lost.get(topic, 0)
+        print(f"  {topic}: {rep.counts.get(topic, 0)}" + (f" ({lost} lost)" if lost else ""))
+    for line in rep.damage:
+        print(f"  damaged: {line}")
+    n = sum(rep.counts.values())
+    if rep.complete:
+        state = "nothing was damaged"
+    elif rep.lost:
+        state = f"{sum(rep.lost.values())} messages lost"
+    else:
+        state = "every message the bag should hold was recovered"
+    kept = (f"original kept in {rep.backup}" if rep.backup else "original deleted")
+    print(f"{rep.path}: {n} messages recovered ({rep.storage}; {state}; a plain read of the "
+          f"original gave {rep.plain}); {kept}")
     return 0
 
 
@@ -127,11 +137,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                     "~/pause service resumes)")
     pl.set_defaults(func=_play)
 
-    rp = bag.add_parser("repair", help="make a bag left by a killed recorder readable again")
+    rp = bag.add_parser("repair", help="rebuild a damaged bag (killed recorder, corrupt or cut "
+                        "file, bad metadata.yaml) from every intact record")
     rp.add_argument("bag", metavar="BAG")
     rp.add_argument("--force", action="store_true", help="rebuild even if the bag opens")
     rp.add_argument("--no-compress", action="store_true", help="write MCAP chunks uncompressed")
-    rp.add_argument("--no-backup", action="store_true", help="delete the damaged original")
+    rp.add_argument("--no-backup", action="store_true", help="delete the damaged original "
+                    "(only once the repaired bag holds what a plain read of it gives)")
     rp.set_defaults(func=_repair)
 
     rr = bag.add_parser("replay", help="replay a run into estimator nodes and record their "
