@@ -7,7 +7,6 @@
   <maintainer email="dev@twomass.invalid">twomass developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>twomass_common</exec_depend>
-  <exec_depend>twomass_plant</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

@@ -11,7 +11,7 @@ setup(
     version="0.2.0",
     description=("Two-mass plant (eqs. 1-4): shaft, backlash, friction, torque loop, encoders"),
     packages=find_packages(include=["twomass_plant", "twomass_plant.*"]),
-    package_data={"": ["*.json", "*.yaml", "*.c", "py.typed"]},
+    package_data={"": ["*.json", "*.yaml", "*.c", "*.h", "py.typed"]},
     install_requires=[
         "twomass_common",
         "numpy",
@@ -20,6 +20,7 @@ setup(
     # runs repeat to the bit.
     ext_modules=[Extension("twomass_plant._kernels",
                            sources=["twomass_plant/csrc/plant_kernels.c"],
+                           depends=["twomass_plant/csrc/plant_kernels.h"],
                            extra_compile_args=["-O2", "-fno-fast-math", "-ffp-contract=off"],
                            libraries=["m"])],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_plant"]),

@@ -1,10 +1,15 @@
-"""Gains of eqs. 5-8, pole placement of the verified structure, limit and anti-windup."""
+"""Gains of eqs. 5-8, pole placement, limit, anti-windup and the checks of the design targets."""
 
 from __future__ import annotations
+
+import dataclasses
+import math
 
 import numpy as np
 import pytest
 
+from twomass_common.config import override
+from twomass_common.errors import ConfigError
 from twomass_control.controller import ControllerParams, SpeedController, gains
 
 
@@ -13,7 +18,7 @@ from twomass_control.controller import ControllerParams, SpeedController, gains
     (45.0, 1.0, (39.05, 439.35, 3.3440, -0.0644)),
 ])
 def test_gains_match_worked_values(w0: float, xi: float, expected: tuple[float, ...]) -> None:
-    """Eqs. 5-8 give the worked values of docs/control-design.md for T1 = T2 = 0.203 s, Tc = 2.6 ms."""
+    """Eqs. 5-8 give the worked values of control-design.md: T1 = T2 = 0.203 s, Tc = 2.6 ms."""
     g = gains(ControllerParams(w0=w0, xi=xi))
     assert g.KP == pytest.approx(expected[0], abs=0.01)
     assert g.KI == pytest.approx(expected[1], abs=0.01)
@@ -81,3 +86,46 @@ def test_recovers_quickly_after_saturation() -> None:
         ctrl.step(1.0, 0.0, 0.0, 0.0)
     after = [ctrl.step(-0.01, 0.0, 0.0, 0.0) for _ in range(50)]
     assert after[-1] < 1.0
+
+
+def test_rebuilt_controller_carries_the_integrator_on() -> None:
+    """Assigning ``integ`` (as the node does on new gains) sets what the kernel integrates."""
+    old = SpeedController(ControllerParams())
+    for _ in range(100):
+        old.step(0.1, 0.0, 0.0, 0.0)
+    new = SpeedController(ControllerParams(w0=30.0))
+    new.integ = old.integ
+    ref = SpeedController(ControllerParams(w0=30.0))
+    ref.integ[0] = old.integ[0]
+    assert new.integ[0] == old.integ[0] != 0.0
+    assert new.step(0.1, 0.0, 0.0, 0.0) == ref.step(0.1, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize(("values", "message"), [
+    ({"w0": "inf"}, r"^parameter 'controller.w0' = inf 1/s: expected a finite number$"),
+    ({"xi": "inf"}, r"^parameter 'controller.xi' = inf: expected a finite number$"),
+    ({"T1": "inf"}, r"^parameter 'controller.T1' = inf s: expected a finite number$"),
+    ({"Tt": "inf"}, r"^parameter 'controller.Tt' = inf s: expected a finite number$"),
+    ({"w0": "-inf"}, r"^parameter 'controller.w0' = -inf 1/s: expected > 0.0 1/s$"),
+    ({"Tt": 1e-320}, r"'controller.Tt' = 1e-320 s: expected 0 or >= 2.2\d+e-308 s"),
+    ({"T2": 1e-310}, r"'controller.T2' = 1e-310.*eqs. 5-8 give k1 = nan, k2 = inf; "
+                     r"expected finite gains"),
+    ({"w0": 1e100}, r"'controller.w0' = 1e\+100.*eqs. 5-8 overflow"),
+    ({"w0": 1e-80}, r"'controller.w0' = 1e-80.*KP = .*, KI = 0.0; expected finite gains "
+                    r"with KP, KI > 0"),
+])
+def test_values_whose_gains_are_unusable_are_refused(values: dict[str, object],
+                                                     message: str) -> None:
+    """inf, and design targets whose gains of eqs. 5-8 are not finite, are one ConfigError."""
+    with pytest.raises(ConfigError, match=message) as info:
+        override(ControllerParams(), values, "controller")
+    assert "\n" not in str(info.value)
+
+
+def test_checks_hold_however_the_params_are_built() -> None:
+    """A direct construction or a replace is checked too: no config with inf gains exists."""
+    with pytest.raises(ConfigError, match=r"controller\.T2"):
+        ControllerParams(T2=1e-310)
+    with pytest.raises(ConfigError, match=r"controller\.w0"):
+        dataclasses.replace(ControllerParams(), w0=math.inf)
+    assert math.isinf(ControllerParams(me_max=math.inf).me_max)  # inf: no limit

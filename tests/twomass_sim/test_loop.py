@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -20,7 +23,7 @@ def simulate_cfg(**kw: object) -> tuple[object, LoopResult]:
 
 
 def test_ideal_loop_matches_the_transfer_function() -> None:
-    """w2/w_ref = w0^3 (4 xi s + w0) / (s^2 + 2 xi w0 s + w0^2)^2 (docs/control-design.md), up to sampling."""
+    """w2/w_ref = w0^3 (4 xi s + w0) / (s^2 + 2 xi w0 s + w0^2)^2, up to sampling."""
     cfg, res = simulate_cfg(scenario="step", plant="ideal", feedback="true")
     w0, xi = cfg.controller.w0, cfg.controller.xi  # type: ignore[attr-defined]
     den = np.polymul([1, 2 * xi * w0, w0**2], [1, 2 * xi * w0, w0**2])
@@ -70,7 +73,7 @@ class Passthrough:
 
 @pytest.mark.parametrize("feedback", ["true", "none"])
 def test_fused_and_stepped_loops_agree_to_the_bit(feedback: str) -> None:
-    """The JIT loop and the per-sample loop (used with estimators) give identical samples."""
+    """The fused C loop and the per-sample loop (used with estimators) give identical samples."""
     cfg = resolve(scenario="closed_loop", plant="rig", feedback=feedback)
     w_ref, mLa, mLp = cfg.scenario.samples(cfg.plant.Ts)
 
@@ -116,3 +119,24 @@ def test_nan_estimate_stops_the_run_and_says_where() -> None:
                    feedback="broken", estimators=[Broken()])  # type: ignore[list-item]
     assert res.n == 100
     assert "broken" in res.error and "0.1000 s" in res.error
+
+
+def _param_types(params: str) -> list[str]:
+    """C parameter types of a prototype's parameter list, names dropped."""
+    return [" ".join(re.sub(r"\w+\s*$", "", p).replace("*", " * ").split())
+            for p in params.split(",")]
+
+
+def test_fused_loop_gets_a_step_of_the_plants_callback_type() -> None:
+    """tc_control_step_opaque has the signature of the plant's tm_control_fn (both headers)."""
+    import twomass_control
+    import twomass_plant
+
+    plant_h = (Path(twomass_plant.__file__).parent / "csrc" / "plant_kernels.h").read_text()
+    control_h = (Path(twomass_control.__file__).parent / "csrc" / "control_kernels.h").read_text()
+    fn = re.search(r"typedef (\w+) \(\*tm_control_fn\)\((.*?)\);", plant_h, re.S)
+    step = re.search(r"^(\w+) tc_control_step_opaque\((.*?)\);", control_h, re.S | re.M)
+    assert fn is not None and step is not None
+    assert fn.group(1) == step.group(1) == "double"
+    assert _param_types(fn.group(2)) == _param_types(step.group(2))
+    assert _param_types(fn.group(2))[:2] == ["const void *", "double *"]

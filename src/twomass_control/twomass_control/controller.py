@@ -4,21 +4,35 @@ Structure, verified in docs/control-design.md to place all four closed-loop pole
 (s^2 + 2 xi w0 s + w0^2)^2 for the linear plant::
 
     me_ref = (KP + KI/s) [w_ref - w1 - k2 (w1 - w2)] - k1 ms
+
+The gains (eqs. 5-8) are computed here; the per-sample law (eq. 9 with the feedbacks and
+anti-windup) is the C kernel ``csrc/control_kernels.c``, reading ``ControllerStruct``
+(``struct tc_controller``). This package needs nothing of twomass_plant.
 """
 
 from __future__ import annotations
 
+import ctypes
+import dataclasses
+import math
+import sys
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from twomass_common.config import param
-from twomass_plant.kernels import LIB, ptr
+from twomass_common.config import param, validate
+from twomass_common.errors import ConfigError
+from twomass_control.kernels import LIB, ptr
 
-__all__ = ["ControllerParams", "Gains", "SpeedController", "control_step", "gains"]
+__all__ = ["ControllerParams", "ControllerStruct", "Gains", "SpeedController", "check",
+           "control_step", "controller_struct", "gains"]
 
-G_KP, G_KI, G_K1, G_K2, G_TS, G_MEMAX, G_TT = range(7)
+SECTION = "controller"
+# Fields that may be +inf: the torque limit (inf: no limit). Every other float is finite.
+INF_ALLOWED = frozenset({"me_max"})
+# Fields of ControllerParams that the kernel reads after the gains (Tt: the effective one).
+KERNEL_PARAMS = ("Ts", "me_max", "Tt")
 
 
 @dataclass(frozen=True)
@@ -37,10 +51,14 @@ class ControllerParams:
                       unit="s", lo=0.0, lo_open=True)
     Ts: float = param(0.001, "sampling period of the speed loop", unit="s", lo=0.0,
                       lo_open=True)
-    me_max: float = param(3.0, "limit of the torque reference", unit="p.u.", lo=0.0,
-                          lo_open=True)
+    me_max: float = param(3.0, "limit of the torque reference (inf: none)", unit="p.u.",
+                          lo=0.0, lo_open=True)
     Tt: float = param(0.0, "anti-windup tracking time constant (0: KP/KI)", unit="s",
                       lo=0.0)
+
+    def __post_init__(self) -> None:
+        """Refuse a bad value however the parameters are built (override, replace)."""
+        check(self)
 
 
 class Gains(NamedTuple):
@@ -63,13 +81,66 @@ def gains(c: ControllerParams, *, feedbacks: bool = True) -> Gains:
     return Gains(KP, KI, k1, k2)
 
 
-def packed(c: ControllerParams, g: Gains) -> np.ndarray:
-    """Return the float vector ``control_step`` reads (indices ``G_*``)."""
-    tt = c.Tt if c.Tt > 0.0 else g.KP / g.KI
-    return np.array([g.KP, g.KI, g.k1, g.k2, c.Ts, c.me_max, tt], dtype=np.float64)
+class ControllerStruct(ctypes.Structure):
+    """``struct tc_controller`` of ``csrc/control_kernels.h``: Gains, then KERNEL_PARAMS."""
+
+    _fields_ = [(name, ctypes.c_double) for name in (*Gains._fields, *KERNEL_PARAMS)]
 
 
-def control_step(g: np.ndarray, integ: np.ndarray, w_ref: float, w1: float, w2: float,
+_S = ctypes.POINTER(ControllerStruct)
+if LIB.tc_controller_size() != ctypes.sizeof(ControllerStruct):
+    raise ImportError(f"the controller kernel's struct tc_controller has "
+                      f"{LIB.tc_controller_size()} bytes, ControllerStruct "
+                      f"{ctypes.sizeof(ControllerStruct)}: rebuild it with "
+                      "'pip install -e src/twomass_control'")
+LIB.tc_control_step.argtypes = [_S, ctypes.POINTER(ctypes.c_double), ctypes.c_double,
+                                ctypes.c_double, ctypes.c_double, ctypes.c_double]
+LIB.tc_control_step.restype = ctypes.c_double
+
+
+def _tracking_time(c: ControllerParams, g: Gains) -> float:
+    return c.Tt if c.Tt > 0.0 else g.KP / g.KI
+
+
+def controller_struct(c: ControllerParams, g: Gains) -> ControllerStruct:
+    """The kernel's parameter block: the gains, Ts, me_max and the effective Tt."""
+    return ControllerStruct(g.KP, g.KI, g.k1, g.k2, c.Ts, c.me_max, _tracking_time(c, g))
+
+
+def check(c: ControllerParams, section: str = SECTION) -> None:
+    """Refuse what single ranges miss: inf, and design targets whose gains are not finite.
+
+    The declared ranges and NaN come first (``validate``); each problem is one
+    ConfigError line naming the parameters and what is expected.
+    """
+    validate(c, section)
+    for f in dataclasses.fields(c):
+        v = getattr(c, f.name)
+        if not math.isfinite(v) and f.name not in INF_ALLOWED:
+            unit = f" {f.metadata['unit']}" if f.metadata.get("unit") else ""
+            raise ConfigError(f"parameter '{section}.{f.name}' = {v}{unit}: expected a "
+                              "finite number")
+    if c.Tt > 0.0 and not math.isfinite(1.0 / c.Tt):
+        raise ConfigError(f"parameter '{section}.Tt' = {c.Tt} s: expected 0 or >= "
+                          f"{sys.float_info.min} s (its reciprocal overflows)")
+    design = ", ".join(f"'{section}.{n}' = {getattr(c, n)}" for n in ("w0", "xi", "T1", "T2",
+                                                                        "Tc"))
+    try:
+        g = gains(c)
+    except (OverflowError, ZeroDivisionError):
+        raise ConfigError(f"parameters {design}: the gains of eqs. 5-8 overflow; expected "
+                          "design targets that give finite gains") from None
+    bad = [f"{k} = {v}" for k, v in g._asdict().items() if not math.isfinite(v)]
+    if not bad and not (g.KP > 0.0 and g.KI > 0.0):  # underflowed: no integral action
+        bad = [f"KP = {g.KP}", f"KI = {g.KI}"]
+    if not bad and not math.isfinite(_tracking_time(c, g)):
+        bad = [f"Tt = KP/KI = {_tracking_time(c, g)}"]
+    if bad:
+        raise ConfigError(f"parameters {design}: the gains of eqs. 5-8 give "
+                          f"{', '.join(bad)}; expected finite gains with KP, KI > 0")
+
+
+def control_step(c: ControllerStruct, integ: np.ndarray, w_ref: float, w1: float, w2: float,
                  ms: float) -> float:
     """One sample of the controller; ``integ[0]`` is the PI integrator, updated in place.
 
@@ -78,7 +149,7 @@ def control_step(g: np.ndarray, integ: np.ndarray, w_ref: float, w1: float, w2: 
     to +-me_max, and x_I += Ts (KI e + (me_ref - u) / Tt), the back-calculation
     anti-windup that makes the integrator track the limited output.
     """
-    return float(LIB.tm_control_step(ptr(g), ptr(integ), w_ref, w1, w2, ms))
+    return float(LIB.tc_control_step(c, ptr(integ), w_ref, w1, w2, ms))
 
 
 class SpeedController:
@@ -88,10 +159,22 @@ class SpeedController:
         """Compute the gains; ``feedbacks=False`` gives the classical PI (k1 = k2 = 0)."""
         self.params = params
         self.gains = gains(params, feedbacks=feedbacks)
-        self.packed = packed(params, self.gains)
-        self.integ = np.zeros(1)
-        self._ptrs = (ptr(self.packed), ptr(self.integ))
+        self.struct = controller_struct(params, self.gains)
+        self._integ = np.zeros(1)
+        # Taken once: the per-sample path is one C call.
+        self._ptrs = (ctypes.pointer(self.struct), ptr(self._integ))
+
+    @property
+    def integ(self) -> np.ndarray:
+        """The PI integrator x_I, as a one-element array the kernel updates in place."""
+        return self._integ
+
+    @integ.setter
+    def integ(self, value: np.ndarray) -> None:
+        # Copied, not rebound: the kernel keeps the pointer to this controller's array, so
+        # a controller rebuilt with new gains carries the old integrator on.
+        self._integ[:] = value
 
     def step(self, w_ref: float, w1: float, w2: float, ms: float) -> float:
         """Return me_ref for this sample from the reference, w1 and the fed-back w2, ms."""
-        return float(LIB.tm_control_step(self._ptrs[0], self._ptrs[1], w_ref, w1, w2, ms))
+        return float(LIB.tc_control_step(self._ptrs[0], self._ptrs[1], w_ref, w1, w2, ms))

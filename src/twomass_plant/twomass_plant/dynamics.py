@@ -15,20 +15,21 @@ Input order::
         mL_active   load torque that acts whatever the speed              # p.u.
         mL_passive  load torque that opposes the load speed (Fig. 10)     # p.u.
 
-``p`` is ``PlantParams.packed()``; the indices ``P_*`` name its entries. The equations
-themselves are in ``csrc/twomass_kernels.c``, with the paper's equation numbers.
+``p`` is the kernel's parameter block ``kernels.plant_struct(params)``
+(``struct tm_plant_params``, named fields). The equations themselves are in
+``csrc/plant_kernels.c``, with the paper's equation numbers over the lines that implement
+them; the layouts are in ``csrc/plant_kernels.h``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from twomass_plant.kernels import LIB, ptr
+from twomass_plant.kernels import LIB, PlantStruct, ptr
 
 __all__ = ["advance", "encoder_count", "f", "load_torque", "outputs", "shaft_torque"]
 
-P_T1, P_T2, P_TC, P_EPS, P_F1C, P_F1V, P_F2C, P_F2V, P_WS, P_TM, P_MEMAX, P_TS, P_NSUB, \
-    P_PPR, P_WN = range(15)
+# The order of enum tm_state in csrc/plant_kernels.h (a test compares the two).
 X_W1, X_W2, X_MSD, X_ME, X_TH1, X_TH2 = range(6)
 N_STATE = 6
 # Columns of the outputs, as published on /twomass/state and /twomass/measurement.
@@ -51,27 +52,27 @@ def encoder_count(theta: float, ppr: float) -> float:
     return float(LIB.tm_encoder_count(theta, ppr))
 
 
-def f(t: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+def f(t: float, x: np.ndarray, u: np.ndarray, p: PlantStruct) -> np.ndarray:
     """Time derivative dx/dt of the plant (eqs. 1-4); ``u[0]`` is limited to me_max."""
     dx = np.empty(N_STATE)
     LIB.tm_f(t, ptr(np.ascontiguousarray(x, dtype=float)),
-             ptr(np.ascontiguousarray(u, dtype=float)), ptr(p), ptr(dx))
+             ptr(np.ascontiguousarray(u, dtype=float)), p, ptr(dx))
     return dx
 
 
 def advance(x: np.ndarray, me_ref: float, mL_active: float, mL_passive: float,
-            p: np.ndarray) -> None:
+            p: PlantStruct) -> None:
     """Integrate ``x`` in place over one sampling period with RK4 substeps (ZOH input)."""
-    LIB.tm_advance(ptr(x), me_ref, mL_active, mL_passive, ptr(p))
+    LIB.tm_advance(ptr(x), me_ref, mL_active, mL_passive, p)
 
 
 def outputs(x: np.ndarray, counts: np.ndarray, mL_active: float, mL_passive: float,
-            me_noise: float, p: np.ndarray, meas: np.ndarray, state: np.ndarray) -> None:
+            me_noise: float, p: PlantStruct, meas: np.ndarray, state: np.ndarray) -> None:
     """Sample the sensors and the true state at the current instant t_k.
 
     ``counts`` holds the encoder counts of the previous sample and is updated in place.
     ``meas`` receives [w1, w2, me] as measured; ``state`` the true
     [w1, w2, ms, mSD, me, mL]. ``me_noise`` is this sample's torque noise [p.u.].
     """
-    LIB.tm_outputs(ptr(x), ptr(counts), mL_active, mL_passive, me_noise, ptr(p), ptr(meas),
+    LIB.tm_outputs(ptr(x), ptr(counts), mL_active, mL_passive, me_noise, p, ptr(meas),
                    ptr(state))

@@ -1,13 +1,14 @@
-"""The sampled plant: state, encoders and torque-sensor noise around the JIT kernels."""
+"""The sampled plant: state, encoders and torque-sensor noise around the C kernel."""
 
 from __future__ import annotations
 
+import ctypes
 from typing import NamedTuple
 
 import numpy as np
 
 from twomass_plant import dynamics
-from twomass_plant.kernels import LIB, ptr
+from twomass_plant.kernels import LIB, plant_struct, ptr
 from twomass_plant.params import PlantParams
 
 __all__ = ["NOISE_BLOCK", "Measurement", "Plant", "noise_sequence"]
@@ -39,7 +40,7 @@ class Plant:
     def __init__(self, params: PlantParams, x0: np.ndarray | None = None) -> None:
         """Start at rest (or at ``x0``) at sample 0."""
         self.params = params
-        self._p = params.packed()
+        self._p = plant_struct(params)
         self.x = np.zeros(dynamics.N_STATE) if x0 is None else np.array(x0, dtype=float)
         self.k = 0
         self._counts = np.array(
@@ -53,7 +54,7 @@ class Plant:
         self.state = np.zeros(6)
         # The arrays live as long as the plant and are only changed in place, so their
         # pointers are taken once: the per-sample path is then one C call each way.
-        self._ptrs = (ptr(self.x), ptr(self._counts), ptr(self._p), ptr(self.meas),
+        self._ptrs = (ptr(self.x), ptr(self._counts), ctypes.pointer(self._p), ptr(self.meas),
                       ptr(self.state))
 
     def _noise_at(self, k: int) -> float:

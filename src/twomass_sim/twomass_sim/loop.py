@@ -3,15 +3,22 @@
 Two paths give the same numbers: a fused C loop when only the plant's true state or
 no state is fed back, and a Python loop that also steps estimators. Both call the same
 kernels as the plant and controller nodes do.
+
+The fused loop is the plant kernel's driver ``tm_closed_loop``; it is handed the
+controller kernel's step as a C function pointer and its parameter block as an opaque
+pointer. This module is the only place that knows both packages: twomass_plant knows no
+control law, and twomass_control nothing of the plant.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from twomass_control import kernels as control_kernels
 from twomass_control.controller import SpeedController
 from twomass_estimators.base import Estimator
 from twomass_plant.kernels import LIB, ptr
@@ -45,9 +52,10 @@ def run_loop(plant: Plant, ctrl: SpeedController, w_ref: np.ndarray, mLa: np.nda
         noise = noise_sequence(plant.params, n)
         arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (w_ref, mLa, mLp)]
         done = int(LIB.tm_closed_loop(
-            ptr(plant.x), ptr(plant._counts), ptr(plant._p), ptr(noise), ptr(ctrl.packed),
-            ptr(ctrl.integ), *(ptr(a) for a in arrays), n, int(feedback == "true"),
-            ptr(meas), ptr(state), ptr(cmd)))
+            ptr(plant.x), ptr(plant._counts), plant._p, ptr(noise),
+            control_kernels.STEP_OPAQUE, ctypes.addressof(ctrl.struct), ptr(ctrl.integ),
+            *(ptr(a) for a in arrays), n, int(feedback == "true"), ptr(meas), ptr(state),
+            ptr(cmd)))
         plant.k += done
         err = ("" if done == n else
                f"controller output is not finite at t = {done * plant.params.Ts:.4f} s")
