@@ -70,3 +70,86 @@ def test_eq12() -> None:
     r = eq12([0.0, 1.0, 2.0], [0.01, 0.98, 2.0])
     assert r["eq12_percent"] == pytest.approx(1.0) and r["max_abs"] == pytest.approx(0.02)
     assert eq12([0.0, 1.0], [0.0, float("nan")])["eq12_percent"] != 0.0
+
+
+def _overflowing_model(tmp_path: Path, name: str = "nn_ff") -> Path:
+    """A shipped w2 model whose finite y_scale makes every estimate overflow."""
+    from twomass_estimators.neural.register import MODELS_DIR
+
+    doc = json.loads((MODELS_DIR / "clean" / f"{name}_w2.json").read_text())
+    doc["normalisation"]["y_scale"] = 1e308
+    out = tmp_path / "big_w2.json"
+    out.write_text(json.dumps(doc))
+    return out
+
+
+def test_evaluate_refuses_non_finite_estimates(bag: Path, tmp_path: Path) -> None:
+    """Finite weights that overflow: one line naming the model and the first bad estimate."""
+    from twomass_estimators.neural.register import MODELS_DIR
+
+    big = _overflowing_model(tmp_path)
+    out = tmp_path / "ev"
+    proc = run_cli("evaluate", "--bag", str(bag), "--out", str(out), "--estimators",
+                   "nn_ff", "--model", f"nn_ff={big},{MODELS_DIR / 'clean' / 'nn_ff_ms.json'}",
+                   "--no-plots")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "nn_ff" in lines[0] and "big_w2.json" in lines[0] and "sample 0" in lines[0]
+    assert not (out / "metrics.json").exists() and not (out / "estimates.csv").exists()
+
+
+def test_metrics_json_is_strict_json(bag: Path, tmp_path: Path) -> None:
+    """metrics.json parses with a reader that refuses NaN and Infinity."""
+    out = tmp_path / "ev"
+    run_cli("evaluate", "--bag", str(bag), "--out", str(out), "--estimators", "kalman,nn_ff",
+            "--no-plots", check=True)
+
+    def refuse(name: str) -> None:
+        raise AssertionError(f"metrics.json holds {name}")
+
+    doc = json.loads((out / "metrics.json").read_text(), parse_constant=refuse)
+    assert sorted(doc["estimators"]) == ["kalman", "nn_ff"]
+
+
+def test_prune_refuses_a_model_with_infinite_error(bag: Path, tmp_path: Path) -> None:
+    """prune of a model whose error overflows: one line, exit 2, no model file written."""
+    big = _overflowing_model(tmp_path)
+    out = tmp_path / "p.json"
+    proc = run_cli("prune", str(big), "--bag", str(bag), "--out", str(out), "--epochs", "2")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]  # after the progress bar's lines
+    assert last.startswith("twomass: error: ") and "big_w2.json" in last and "finite" in last
+    assert not out.exists()
+
+
+def test_model_files_hold_only_finite_numbers(tmp_path: Path) -> None:
+    """save refuses NaN or infinity anywhere (weights, metrics); load refuses it too."""
+    import math
+
+    import numpy as np
+
+    from twomass_common.errors import ModelFileError
+    from twomass_estimators.neural import modelfile
+    from twomass_estimators.neural.register import MODELS_DIR
+
+    src = MODELS_DIR / "clean" / "nn_ff_w2.json"
+    model = modelfile.load(src)
+    model.metrics = {"val": {"eq12_percent": math.inf}}
+    with pytest.raises(ModelFileError, match=r"metrics\.val\.eq12_percent"):
+        modelfile.save(model, tmp_path / "a.json")
+    assert not (tmp_path / "a.json").exists()
+    model = modelfile.load(src)
+    model.theta = model.theta.copy()
+    model.theta[np.flatnonzero(model.mask)[0]] = math.nan
+    with pytest.raises(ModelFileError, match="not a finite number"):
+        modelfile.save(model, tmp_path / "b.json")
+    for text in ("NaN", "Infinity", "1e999"):
+        doc = src.read_text().replace('"metrics": {', f'"metrics": {{"x": {text}, ', 1)
+        bad = tmp_path / "bad.json"
+        bad.write_text(doc)
+        with pytest.raises(ModelFileError, match=r"bad\.json.*metrics\.x"):
+            modelfile.load(bad)
+    bad.write_bytes(b"\xff\xfe{}")
+    with pytest.raises(ModelFileError, match="not UTF-8"):
+        modelfile.load(bad)

@@ -70,6 +70,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def _prune(args: argparse.Namespace) -> int:
     from twomass_common.config import override
+    from twomass_common.errors import ModelFileError
     from twomass_estimators.neural import modelfile
     from twomass_estimators.neural.dataset import load_runs
     from twomass_estimators.neural.prune import PruneConfig
@@ -81,7 +82,10 @@ def _prune(args: argparse.Namespace) -> int:
     runs = load_runs(args.bag)
     val_runs = load_runs(args.val_bag) if args.val_bag else []
     t0 = time.perf_counter()
-    out = prune_one(model, runs, cfg, val_runs)
+    try:
+        out = prune_one(model, runs, cfg, val_runs)
+    except ModelFileError as exc:
+        raise ModelFileError(f"model file '{args.model}': {exc}") from None
     modelfile.save(out, args.out)
     print(f"{args.out}: {_summary(out)}; {model.connections} -> {out.connections} "
           f"connections in {len(out.history) - 1} steps ({time.perf_counter() - t0:.1f} s)")

@@ -60,7 +60,7 @@ def _coerce(section: str, name: str, value: Any, default: Any) -> Any:
                 if low in ("false", "0", "no", "off"):
                     return False
                 raise ValueError(value)
-            if isinstance(value, (bool, int)):
+            if isinstance(value, bool) or (isinstance(value, int) and value in (0, 1)):
                 return bool(value)
             raise ValueError(value)
         if want is int:
@@ -74,8 +74,10 @@ def _coerce(section: str, name: str, value: Any, default: Any) -> Any:
                 raise ValueError(value)
             return float(value)
         if want is str:
+            if isinstance(value, (Mapping, list, tuple, set)):
+                raise ValueError(value)
             return str(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(
             f"parameter '{section}.{name}' = {value!r}: expected a {want.__name__}"
         ) from None
@@ -152,12 +154,17 @@ def load_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{what} {str(p)!r}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what} {str(p)!r}: not UTF-8 text (byte {exc.start}); expected "
+                          "a YAML file") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise ConfigError(f"{what} {str(p)!r}: malformed YAML{where}") from None
+    except RecursionError:
+        raise ConfigError(f"{what} {str(p)!r}: nested too deeply") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{what} {str(p)!r}: expected a YAML mapping at the top level")
     return data

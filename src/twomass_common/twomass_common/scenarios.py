@@ -32,10 +32,14 @@ import numpy as np
 from twomass_common.config import load_yaml_mapping
 from twomass_common.errors import ConfigError, ScenarioError
 
-__all__ = ["BUILTIN", "Scenario", "Signal", "from_mapping", "load"]
+__all__ = ["BUILTIN", "MAX_SAMPLES", "Scenario", "Signal", "from_mapping", "load"]
 
 INTERPS = ("step", "linear")
 LOADS = ("active", "passive")
+# Most control samples one run may have: every run holds a few arrays of this length
+# (reference, load, state, command, estimates), about 0.3 GB at this bound; a longer
+# experiment is several runs, or a real-time graph with keep_running.
+MAX_SAMPLES = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -78,8 +82,14 @@ class Scenario:
     controller: Mapping[str, float] = field(default_factory=dict)
 
     def n_samples(self, Ts: float) -> int:
-        """Number of control samples of the run at sampling period ``Ts``."""
-        return int(round(self.duration / Ts))
+        """Number of control samples of the run at sampling period ``Ts`` (bounded)."""
+        n = int(round(self.duration / Ts))
+        if n > MAX_SAMPLES:
+            raise ScenarioError(
+                f"scenario {self.name!r}: duration {self.duration:g} s at Ts = {Ts:g} s is "
+                f"{n} samples (expected at most {MAX_SAMPLES}, i.e. duration <= "
+                f"{MAX_SAMPLES * Ts:g} s)")
+        return n
 
     def samples(self, Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return w_ref, mL_active, mL_passive at t_k = k Ts for every sample of the run."""
@@ -178,10 +188,15 @@ def _signal(data: Any, key: str, where: str) -> Signal:
                             f"{', '.join(INTERPS)})")
     pts = data["points"]
     try:
+        if isinstance(pts, (str, Mapping)) or any(
+                isinstance(p, (str, Mapping)) or len(p) != 2 for p in pts):
+            raise ValueError(pts)
+        if any(isinstance(v, (bool, str)) for p in pts for v in p):
+            raise ValueError(pts)  # YAML true is 1 to float(); not a time or a value
         out = tuple((float(p[0]), float(p[1])) for p in pts)
-        if not out or any(len(p) != 2 for p in pts):
-            raise ValueError
-    except (TypeError, ValueError, IndexError):
+        if not out:
+            raise ValueError(pts)
+    except (TypeError, ValueError, IndexError, KeyError, OverflowError):
         raise ScenarioError(f"{where}: {key}.points must be a non-empty list of "
                             "[t, value] pairs") from None
     if any(not (math.isfinite(t) and math.isfinite(v)) for t, v in out):
@@ -194,6 +209,9 @@ def _signal(data: Any, key: str, where: str) -> Signal:
 def from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     """Build a scenario from its plain form; ``where`` names the source in errors."""
     known = {"name", "duration", "load", "seed", "w_ref", "mL", "controller"}
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{where}: expected a mapping with keys "
+                            f"{', '.join(sorted(known))}")
     extra = set(data) - known
     if extra:
         raise ScenarioError(f"{where}: unknown key {sorted(extra)[0]!r} (expected: "
@@ -201,10 +219,14 @@ def from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     for key in ("duration", "w_ref"):
         if key not in data:
             raise ScenarioError(f"{where}: missing key {key!r}")
+    raw = data["duration"]
     try:
-        duration = float(data["duration"])
-    except (TypeError, ValueError):
-        raise ScenarioError(f"{where}: duration must be a number of seconds") from None
+        if isinstance(raw, bool):
+            raise TypeError(raw)  # YAML true is 1 to float(); not a duration
+        duration = float(raw)
+    except (TypeError, ValueError, OverflowError):
+        raise ScenarioError(f"{where}: duration = {raw!r}: expected a number of "
+                            "seconds") from None
     if not (math.isfinite(duration) and duration > 0):
         raise ScenarioError(f"{where}: duration = {data['duration']!r}: expected > 0 s")
     load = data.get("load", "active")
@@ -213,10 +235,17 @@ def from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     ctrl = data.get("controller") or {}
     if not isinstance(ctrl, Mapping):
         raise ScenarioError(f"{where}: 'controller' must be a mapping such as {{w0: 45}}")
+    seed = data.get("seed", 0)
+    if isinstance(seed, float) and seed.is_integer():
+        seed = int(seed)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"{where}: seed = {seed!r}: expected an integer >= 0")
+    name = data.get("name", Path(where).stem)
+    if not isinstance(name, (str, int, float)) or isinstance(name, bool):
+        raise ScenarioError(f"{where}: name = {name!r}: expected a text")
     mL = _signal(data["mL"], "mL", where) if "mL" in data else _steps((0.0, 0.0))
-    return Scenario(str(data.get("name", Path(where).stem)), duration,
-                    _signal(data["w_ref"], "w_ref", where), mL, str(load),
-                    int(data.get("seed", 0)), dict(ctrl))
+    return Scenario(str(name), duration, _signal(data["w_ref"], "w_ref", where), mL,
+                    str(load), seed, dict(ctrl))
 
 
 def load(name_or_path: str) -> Scenario:

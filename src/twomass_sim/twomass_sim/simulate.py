@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,6 +15,7 @@ import numpy as np
 from twomass_bags.bagio import RunWriter, string_message
 from twomass_bags.codec import JointStateCodec
 from twomass_common import topics
+from twomass_common.errors import BagError
 from twomass_control.controller import SpeedController
 from twomass_estimators import registry
 from twomass_plant.plant import Plant
@@ -75,6 +79,16 @@ def write_run(out: str | Path, cfg: RunConfig, res: LoopResult, *, storage: str 
         writer.write(topics.RUN_INFO, 0, string_message(json.dumps(info, sort_keys=True)))
         # Sample by sample across topics, so the bag is in time order as a recorder's is.
         writer.write_samples([b[0] for b in blocks], t, [b[1] for b in blocks])
-    finally:
         writer.close()
+    except BaseException as exc:
+        # A simulated run can be made again; half a bag would only look like a run.
+        with contextlib.suppress(Exception):
+            writer.close()
+        shutil.rmtree(writer.path, ignore_errors=True)
+        if isinstance(exc, OSError):
+            why = "the disk is full" if exc.errno == errno.ENOSPC else (exc.strerror or
+                                                                        str(exc))
+            raise BagError(f"output bag '{writer.path}': cannot write ({why}); no bag was "
+                           "kept") from None
+        raise
     return dict(writer.counts)

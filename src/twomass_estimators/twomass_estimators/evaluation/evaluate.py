@@ -16,11 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from twomass_common.errors import ConfigError, TwomassError
+from twomass_common.errors import ConfigError, ModelFileError, TwomassError
 from twomass_estimators import registry
 from twomass_estimators.base import run_open_loop
 from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural.dataset import RunArrays, load_runs
+from twomass_estimators.neural.modelfile import first_non_finite
 
 __all__ = ["Evaluation", "evaluate_run", "format_table", "write_outputs"]
 
@@ -42,27 +43,47 @@ def evaluate_run(bag: str | Path, *, names: list[str] | None = None,
                  preset: str | None = None, models: dict[str, str] | None = None
                  ) -> Evaluation:
     """Run ``names`` (default: every available estimator) over the run in ``bag``."""
-    run = load_runs([bag])[0]
-    use = preset or run.preset or "rig"
+    # The plant presets, each with its shipped model set (without importing the plant).
+    from twomass_estimators.neural.register import PRESET_SETS
+
+    if preset is not None and preset not in PRESET_SETS:
+        raise ConfigError(f"--preset {preset!r}: unknown preset (expected one of: "
+                          f"{', '.join(PRESET_SETS)})")
     avail = registry.available()
     chosen = names if names else avail
     for n in chosen:
         if n not in avail:
             raise ConfigError(f"unknown estimator {n!r} (expected one of: {', '.join(avail)})")
+    for n in models or {}:
+        if n not in chosen:
+            known = ", ".join(chosen) if names else ", ".join(avail)
+            raise ConfigError(f"--model {n}=...: {n!r} is not an estimator of this "
+                              f"evaluation (expected one of: {known})")
+    run = load_runs([bag])[0]
+    use = preset or run.preset or "rig"
     estimates: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     skipped: dict[str, str] = {}
     conns: dict[str, int | None] = {}
     for n in chosen:
         try:
-            est = registry.create(n, preset=use, model=(models or {}).get(n))
+            # Overflow is checked on the estimates below; numpy's warnings would only
+            # add lines to the one that names the estimator.
+            with np.errstate(all="ignore"):
+                est = registry.create(n, preset=use, model=(models or {}).get(n))
         except TwomassError as exc:
             if names:  # asked for by name: its failure is the user's error
                 raise
             skipped[n] = str(exc)
             print(f"twomass: warning: {n} skipped: {exc}", file=sys.stderr)
             continue
-        estimates[n] = run_open_loop(est, run.w1, run.me)
+        with np.errstate(all="ignore"):
+            w2_hat, ms_hat = run_open_loop(est, run.w1, run.me)
+        _check_finite(n, (models or {}).get(n), run.t, w2_hat, ms_hat)
+        estimates[n] = (w2_hat, ms_hat)
         conns[n] = est.connections
+    if not estimates:
+        why = "; ".join(f"{k}: {v}" for k, v in skipped.items()) or "none available"
+        raise ConfigError(f"no estimator could be evaluated on preset {use!r} ({why})")
     out: dict[str, Any] = {}
     ref = estimates.get(REFERENCE)
     for n, (w2_hat, ms_hat) in estimates.items():
@@ -71,7 +92,29 @@ def evaluate_run(bag: str | Path, *, names: list[str] | None = None,
         if ref is not None:
             m["ms_vs_kalman"] = eq12(ref[1], ms_hat)
         out[n] = m
+    bad = first_non_finite(out)
+    if bad is not None:
+        raise ConfigError(f"metric {bad} is not finite (the estimates are finite but their "
+                          "errors overflow: expected estimates in p.u.)")
     return Evaluation(run, use, estimates, {"estimators": out}, skipped)
+
+
+def _check_finite(name: str, model: str | None, t: np.ndarray, w2_hat: np.ndarray,
+                  ms_hat: np.ndarray) -> None:
+    """Refuse an estimator whose estimates are NaN or infinite: its metrics would be too."""
+    for target, v in (("w2", w2_hat), ("ms", ms_hat)):
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            k = int(bad[0])
+            src = "its shipped model"
+            if model:
+                parts = [x.strip() for x in model.split(",")]
+                src = (f"model file '{parts[0 if target == 'w2' else 1]}'" if len(parts) == 2
+                       else f"model '{model}'")
+            raise ModelFileError(
+                f"estimator {name!r} ({src}): {target} estimate {v[k]} at sample {k} "
+                f"(t = {float(t[k]):.4f} s), {bad.size} of {v.size} not finite (expected "
+                "finite estimates; the model's weights or normalisation overflow)")
 
 
 def format_table(ev: Evaluation) -> str:
@@ -99,7 +142,11 @@ def write_outputs(ev: Evaluation, out: str | Path, *, plots: bool = True) -> lis
     except OSError as exc:
         raise ConfigError(f"output folder '{d}': cannot create ({exc.strerror})") from None
     written = [d / "metrics.json", d / "estimates.csv"]
-    written[0].write_text(json.dumps(ev.metrics, indent=1, allow_nan=True) + "\n")
+    try:
+        text = json.dumps(ev.metrics, indent=1, allow_nan=False)
+    except ValueError:
+        raise ConfigError(f"metrics of {ev.run.path} hold a non-finite number; "
+                          "metrics.json not written") from None
     names = sorted(ev.estimates)
     cols = [ev.run.t, ev.run.w2, ev.run.ms]
     header = ["t", "w2", "ms"]
@@ -107,13 +154,17 @@ def write_outputs(ev: Evaluation, out: str | Path, *, plots: bool = True) -> lis
         header += [f"{n}.w2", f"{n}.ms"]
         cols += list(ev.estimates[n])
     table = np.column_stack(cols)
-    with written[1].open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for row in table:
-            w.writerow([f"{row[0]:.6f}"] + [f"{v:.7g}" for v in row[1:]])
-    if plots:
-        from twomass_estimators.evaluation.plots import plot_evaluation
+    try:
+        written[0].write_text(text + "\n")
+        with written[1].open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for row in table:
+                w.writerow([f"{row[0]:.6f}"] + [f"{v:.7g}" for v in row[1:]])
+        if plots:
+            from twomass_estimators.evaluation.plots import plot_evaluation
 
-        written += plot_evaluation(ev, d)
+            written += plot_evaluation(ev, d)
+    except OSError as exc:
+        raise ConfigError(f"output folder '{d}': cannot write ({exc.strerror})") from None
     return written

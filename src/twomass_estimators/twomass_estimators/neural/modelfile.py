@@ -21,7 +21,7 @@ from twomass_estimators.neural.arch import Arch
 from twomass_estimators.neural.features import InputDesign
 from twomass_estimators.neural.norm import TARGETS, Normalisation
 
-__all__ = ["FORMAT", "VERSION", "NeuralModel", "load", "save"]
+__all__ = ["FORMAT", "VERSION", "NeuralModel", "first_non_finite", "load", "save"]
 
 FORMAT = "twomass-estimator-model"
 VERSION = 1
@@ -71,12 +71,43 @@ class NeuralModel:
         }
 
 
+def first_non_finite(obj: Any, where: str = "") -> str | None:
+    """Dotted path of the first NaN or infinite number in a JSON-like value, or None."""
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return None
+    if isinstance(obj, (int, float, np.number)):
+        return None if math.isfinite(float(obj)) else (where or "value")
+    if isinstance(obj, np.ndarray):
+        if obj.dtype.kind in "fc" and not np.all(np.isfinite(obj)):
+            return where or "value"
+        return None
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            found = first_non_finite(v, f"{where}.{k}" if where else str(k))
+            if found is not None:
+                return found
+        return None
+    if isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            found = first_non_finite(v, f"{where}[{i}]")
+            if found is not None:
+                return found
+    return None
+
+
 def save(model: NeuralModel, path: str | Path) -> None:
-    """Write ``model`` as JSON (parent folders are created)."""
+    """Write ``model`` as JSON (parent folders are created); every number must be finite."""
     p = Path(path)
+    doc = model.to_dict()
+    bad = first_non_finite(doc)
+    if bad is not None:
+        # A model whose weights or recorded error diverged estimates nothing useful, and
+        # NaN or Infinity would make the file invalid JSON for every other reader.
+        raise ModelFileError(f"model file '{p}': not written, {bad} is not a finite number "
+                             "(the training or pruning diverged)")
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(model.to_dict(), indent=1) + "\n")
+        p.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
     except OSError as exc:
         raise ModelFileError(f"model file '{p}': cannot write ({exc.strerror})") from None
 
@@ -110,6 +141,14 @@ def from_dict(doc: Any, where: str, *, target: str | None = None) -> NeuralModel
                              f"{', '.join(_REQUIRED)})")
     if doc["format"] != FORMAT:
         raise ModelFileError(f"{where}: format {doc['format']!r}, expected {FORMAT!r}")
+    bad = first_non_finite(doc)
+    if bad is not None:
+        raise ModelFileError(f"{where}: {bad} is not a finite number (expected finite "
+                             "weights, normalisation and metrics)")
+    for key, kind in (("training", dict), ("metrics", dict), ("history", list)):
+        if doc.get(key) is not None and not isinstance(doc[key], kind):
+            raise ModelFileError(f"{where}: {key} must be a "
+                                 f"{'mapping' if kind is dict else 'list'}")
     if doc["version"] != VERSION:
         raise ModelFileError(f"{where}: version {doc['version']!r}, expected {VERSION}")
     if doc["target"] not in TARGETS:
@@ -166,14 +205,20 @@ def load(path: str | Path, *, target: str | None = None) -> NeuralModel:
     """Read and check a model file; ``target`` (w2 or ms) must match when given."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ModelFileError(f"model file '{p}' does not exist") from None
     except OSError as exc:
         raise ModelFileError(f"model file '{p}': cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ModelFileError(f"model file '{p}': not UTF-8 text (byte {exc.start}); "
+                             "expected a JSON model file") from None
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ModelFileError(f"model file '{p}' is not valid JSON (line {exc.lineno}: "
                              f"{exc.msg})") from None
+    except RecursionError:
+        raise ModelFileError(f"model file '{p}' is nested too deeply to be a model "
+                             "file") from None
     return from_dict(doc, f"model file '{p}'", target=target)

@@ -22,11 +22,11 @@ from typing import Any
 import numpy as np
 
 from twomass_common.config import param, to_dict, validate
-from twomass_common.errors import ConfigError
+from twomass_common.errors import ConfigError, ModelFileError
 from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural.dataset import RunArrays, make_dataset
 from twomass_estimators.neural.lm import LMConfig, fit
-from twomass_estimators.neural.modelfile import NeuralModel
+from twomass_estimators.neural.modelfile import NeuralModel, first_non_finite
 from twomass_estimators.neural.nets import NetSpec
 from twomass_estimators.neural.train import evaluate_rows
 
@@ -93,6 +93,11 @@ def prune(model: NeuralModel, runs: Sequence[RunArrays], cfg: PruneConfig, *,
     theta = model.theta * model.mask
     mask = model.mask.copy() & (theta != 0)
     E = err(theta, Xv, yv)
+    if not np.isfinite(E):
+        # Nothing can be compared with an infinite error: every removal would "keep" it.
+        raise ModelFileError(f"the {model.target} model's error on the validation rows is "
+                             f"{E} (expected a finite eq. 12 error: its weights or "
+                             "normalisation overflow on this data)")
     history = [PruneStep(0, int(mask.sum()), "", E, E, err(theta, Xt, yt), 0.0)]
     if log is not None:
         log(history[0])
@@ -134,4 +139,8 @@ def prune(model: NeuralModel, runs: Sequence[RunArrays], cfg: PruneConfig, *,
                                "seconds": round(time.perf_counter() - t_start, 2),
                                "connections_before": history[0].connections}
     out.metrics = evaluate_rows(out, ds)
+    bad = first_non_finite({"metrics": out.metrics, "weights": out.theta})
+    if bad is not None:
+        raise ModelFileError(f"the pruned {model.target} model's {bad} is not finite "
+                             "(expected finite weights and errors)")
     return out
