@@ -56,3 +56,16 @@ def test_bad_design_is_one_error(kw: dict) -> None:  # type: ignore[type-arg]
     """An impossible design is a ModelFileError naming the field."""
     with pytest.raises(ModelFileError, match="expected"):
         InputDesign(**kw)
+
+
+def test_one_default_design() -> None:
+    """Training's default input design is InputDesign(): eq. 10's 3 samples, as differences."""
+    from twomass_estimators.neural.train import TrainConfig
+
+    assert TrainConfig().design() == InputDesign() == InputDesign(3, "diff", 1, 0.0)
+
+
+def test_features_refuse_runs_of_two_lengths() -> None:
+    """w1 and me of different lengths are refused rather than cut to the shorter."""
+    with pytest.raises(ValueError, match="one length"):
+        InputDesign().features(np.zeros(5), np.zeros(4))

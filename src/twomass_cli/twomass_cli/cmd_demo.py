@@ -14,6 +14,7 @@ __all__ = ["register"]
 def _summary(bag: Path) -> None:
     """Print eq. 12 errors of every estimator and the drive's tracking from a run bag."""
     from twomass_bags.bagio import read_run, sample_table
+    from twomass_estimators.evaluation.metrics import eq12
 
     cols = sample_table(read_run(bag))
     w2, ms = np.asarray(cols["w2"]), np.asarray(cols["ms"])
@@ -24,9 +25,12 @@ def _summary(bag: Path) -> None:
     if names:
         print(f"  {'estimator':12s} {'w2 eq.12 %':>11s} {'ms eq.12 %':>11s}")
         for n in names:
-            e2 = np.nanmean(abs(np.asarray(cols[f"{n}.w2"]) - w2)) * 100
-            es = np.nanmean(abs(np.asarray(cols[f"{n}.ms"]) - ms)) * 100
-            print(f"  {n:12s} {e2:11.3f} {es:11.3f}")
+            e = []
+            for x, col in ((w2, f"{n}.w2"), (ms, f"{n}.ms")):
+                x_hat = np.asarray(cols[col])
+                ok = np.isfinite(x_hat)  # samples the estimator did not publish read as NaN
+                e.append(eq12(x[ok], x_hat[ok])["eq12_percent"])
+            print(f"  {n:12s} {e[0]:11.3f} {e[1]:11.3f}")
 
 
 def _invoke(argv: list[str]) -> int:

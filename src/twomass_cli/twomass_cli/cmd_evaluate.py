@@ -58,8 +58,9 @@ def _study(args: argparse.Namespace) -> int:
     hiddens = _ints(args.hidden, "--hidden")
     archs = [a.strip() for a in args.archs.split(",") if a.strip()]
     targets = [t.strip() for t in args.targets.split(",") if t.strip()]
-    base = override(TrainConfig(), {"form": args.form, "pole": args.pole,
-                                    "block": args.block}, "study")
+    # Options not given keep TrainConfig's input design, whose defaults are InputDesign's.
+    base = override(TrainConfig(), {k: v for k, v in (("form", args.form), ("pole", args.pole),
+                                    ("block", args.block)) if v is not None}, "study")
     for a in archs:
         override(base, {"arch": a}, "study").check()
     for t in targets:
@@ -123,9 +124,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     s.add_argument("--hidden", default="2,4,8,12", help="hidden sizes (default 2,4,8,12)")
     s.add_argument("--archs", default="ff,cf", help="networks (default ff,cf)")
     s.add_argument("--targets", default="w2,ms", help="targets (default w2,ms)")
-    s.add_argument("--form", default="diff", help="input form: raw, diff or laguerre")
-    s.add_argument("--pole", type=float, default=0.0, help="Laguerre pole (laguerre form)")
-    s.add_argument("--block", type=int, default=1, help="samples per block mean")
+    s.add_argument("--form", help="input form: raw, diff (default) or laguerre")
+    s.add_argument("--pole", type=float, help="Laguerre pole (laguerre form)")
+    s.add_argument("--block", type=int, help="samples per block mean (default 1)")
     s.add_argument("--restarts", type=int, default=2, help="restarts per cell (default 2)")
     s.add_argument("--epochs", type=int, default=200, help="LM epochs (default 200)")
     s.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")

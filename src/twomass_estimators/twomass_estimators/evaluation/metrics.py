@@ -1,4 +1,8 @@
-"""The error measure of eq. 12 and the largest error. Numpy only."""
+"""The error measure of eq. 12 and the largest error. Numpy only.
+
+The only implementation of eq. 12: training, pruning, evaluation, the study, train-all
+and the demo summary all call ``eq12``.
+"""
 
 from __future__ import annotations
 
@@ -19,4 +23,5 @@ def eq12(x: np.ndarray, x_hat: np.ndarray) -> dict[str, float]:
     e = np.abs(x[ok] - x_hat[ok])
     if e.size == 0:
         return {"eq12_percent": float("nan"), "max_abs": float("nan")}
+    # Eq. 12: the mean absolute error of a p.u. signal, in percent.
     return {"eq12_percent": float(e.mean() * 100.0), "max_abs": float(e.max())}

@@ -1,23 +1,30 @@
-"""Layout of a network's flat weight vector and its numpy forward pass (no torch).
+"""The networks of eq. 11: layout of the weight vector, and the one numpy forward pass.
 
     FF:  y = b2 + sum_j v_j tanh(b1_j + sum_i W1_ji x_i)          (MATLAB feedforwardnet)
     CF:  y = FF + sum_i Wd_i x_i                                   (MATLAB cascadeforwardnet)
     linear: y = b2 + sum_i Wd_i x_i                                (least-squares baseline)
 
-x and y are normalised (``dataset.Normalisation``). All weights and biases live in one
-vector ``theta`` so that training and pruning treat every connection alike; ``mask``
-(1 = connection present) marks the pruned ones, which stay exactly zero.
+All weights and biases live in one vector ``theta`` so that training and pruning treat
+every connection alike; ``mask`` (1 = connection present) marks the pruned ones, which
+stay exactly zero. ``Arch`` fixes the layout (``slices``), for numpy and torch alike.
+
+``forward`` is the only numpy evaluation of eq. 11: whole runs (``Arch.predict``, in
+the normalised space of ``norm.Normalisation``) and the estimator's single samples
+(``infer``, normalisation and input design folded into the weights) both call it.
+The torch copy used for training is ``nets.NetSpec.forward``; a test ties the two.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from twomass_common.errors import ModelFileError
 
-__all__ = ["ARCHS", "PARTS", "Arch"]
+__all__ = ["ARCHS", "PARTS", "Arch", "Layers", "forward", "stack"]
 
 ARCHS = ("ff", "cf", "linear")
 PARTS = ("W1", "b1", "v", "b2", "Wd")
@@ -60,19 +67,26 @@ class Arch:
         return {"W1": (self.h, self.d), "b1": (self.h,), "v": (self.h,), "b2": (1,),
                 "Wd": (self.n_direct,)}
 
+    @cached_property
+    def slices(self) -> dict[str, slice]:
+        """Where each named part of ``shapes`` sits in theta, in the order of ``PARTS``."""
+        out: dict[str, slice] = {}
+        i = 0
+        for name, shape in self.shapes().items():
+            n = int(np.prod(shape))
+            out[name] = slice(i, i + n)
+            i += n
+        return out
+
     def label(self) -> str:
         """Text such as ``ff 6-8-1``."""
         return f"{self.arch} {self.d}-{self.h}-1" if self.h else f"{self.arch} {self.d}-1"
 
     def split(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         """Named views of a flat vector, in the order of ``PARTS``."""
-        out: dict[str, np.ndarray] = {}
-        i = 0
-        for name, shape in self.shapes().items():
-            n = int(np.prod(shape))
-            out[name] = np.asarray(theta[i:i + n]).reshape(shape)
-            i += n
-        return out
+        shapes = self.shapes()
+        return {name: np.asarray(theta[s]).reshape(shapes[name])
+                for name, s in self.slices.items()}
 
     def join(self, parts: dict[str, np.ndarray]) -> np.ndarray:
         """Inverse of ``split``."""
@@ -115,10 +129,64 @@ class Arch:
 
     def predict(self, theta: np.ndarray, X: np.ndarray) -> np.ndarray:
         """Normalised outputs [N] for normalised inputs X [N, d], in numpy."""
-        p = self.split(theta)
-        y = np.full(X.shape[0], float(p["b2"][0]))
-        if self.h:
-            y = y + np.tanh(X @ p["W1"].T + p["b1"]) @ p["v"]
-        if self.n_direct:
-            y = y + X @ p["Wd"]
-        return y
+        return forward(stack([self.split(theta)], self.d), X)[:, 0]
+
+
+class Layers:
+    """Eq. 11 of o networks that read the same d inputs, stacked into two products.
+
+    Rows 0..o-1 of ``M`` and ``m`` are the direct part Wd x + b2 of each output (zero
+    weights for FF), the rows after them the net inputs W1 x + b1 of every hidden unit
+    of every network; ``V`` [o, H] holds each network's output weights v in its own
+    columns. Stacked, the estimator computes both targets with one product per layer.
+    """
+
+    __slots__ = ("M", "MT", "V", "VT", "hidden", "iy", "iz", "m", "outputs")
+
+    def __init__(self, M: np.ndarray, m: np.ndarray, V: np.ndarray) -> None:
+        """Hold M [o + H, d], m [o + H], V [o, H] and the views ``forward`` uses."""
+        if M.ndim != 2 or m.shape != (M.shape[0],) or V.ndim != 2 or \
+                V.shape[0] + V.shape[1] != M.shape[0]:
+            raise ValueError(f"layers M {M.shape}, m {m.shape}, V {V.shape} do not fit")
+        self.M, self.m, self.V = M, m, V
+        # Transposed views, made once: x @ M.T is the product the estimator runs per sample.
+        self.MT, self.VT = M.T, V.T
+        self.outputs, self.hidden = V.shape
+        # Index of the outputs' and of the hidden units' part of z, for x [d] or X [N, d].
+        self.iy = (Ellipsis, slice(None, self.outputs))
+        self.iz = (Ellipsis, slice(self.outputs, None))
+
+    def lifted(self, G: np.ndarray) -> Layers:
+        """The same networks on inputs r with x = G r (eq. 10's matrix folded in)."""
+        return Layers(self.M @ G, self.m, self.V)
+
+
+def stack(parts: Sequence[Mapping[str, np.ndarray]], d: int) -> Layers:
+    """Layers of networks on the same d inputs from their named parts (``Arch.split``)."""
+    o = len(parts)
+    H = sum(int(np.size(p["b1"])) for p in parts)
+    M = np.zeros((o + H, d))
+    m = np.zeros(o + H)
+    V = np.zeros((o, H))
+    r = 0
+    for i, p in enumerate(parts):
+        if np.size(p["Wd"]):
+            M[i] = p["Wd"]
+        m[i] = float(p["b2"][0])
+        h = int(np.size(p["b1"]))
+        M[o + r:o + r + h] = p["W1"]
+        m[o + r:o + r + h] = p["b1"]
+        V[i, r:r + h] = p["v"]
+        r += h
+    return Layers(M, m, V)
+
+
+def forward(net: Layers, x: np.ndarray) -> np.ndarray:
+    """Eq. 11: outputs [o] of one input vector x [d], or [N, o] of rows X [N, d]."""
+    # Eq. 11, y = Wd x + b2 + v tanh(W1 x + b1): direct part and hidden net inputs in
+    # one product z = M x + m, then y = z[:o] + V tanh(z[o:]).
+    z = x @ net.MT
+    z += net.m
+    if net.hidden:
+        return z[net.iy] + np.tanh(z[net.iz]) @ net.VT
+    return z[net.iy]

@@ -1,8 +1,11 @@
-"""Input designs: how the network's input vector is built from the measured w1 and me.
+"""Input designs: how the network's input vector (eq. 10) is built from measured w1 and me.
 
-Every design is a linear map of the raw history window of the last ``L`` samples of
-``[w1, me]``, so training (a whole run at once) and inference (one sample at a time)
-share one matrix and cannot disagree. Numpy only.
+Eq. 10 is computed in one place, ``InputStream.push``: sample k's input vector from
+w1(k), me(k) and their history. Every finite-window design is a linear map ``matrix``
+of the raw history window of the last ``L`` samples of ``[w1, me]``; the estimator
+folds that map into the first layer of eq. 11 and runs ``push_raw``. Training builds
+a whole run's rows with ``InputDesign.features``, which runs the same stream, so
+training and inference cannot disagree. Numpy only.
 
 - ``raw``: w1(k), w1(k-1), ..., w1(k-n+1), the same for me (eq. 10 with n = 3).
 - ``diff``: backward differences of order 0..n-1 of the same samples; the same
@@ -15,6 +18,8 @@ share one matrix and cannot disagree. Numpy only.
   an orthonormal basis that summarises a long history (tens of ms) in a few inputs at
   ``2 window`` multiply-adds per sample, recursively. Not a finite window.
 
+``InputDesign()`` is the one default design (eq. 10's three samples per signal, as
+differences); training settings and the CLI take their defaults from it.
 Samples before the run are taken equal to sample 0, in training and in the node alike.
 """
 
@@ -28,7 +33,7 @@ import numpy as np
 
 from twomass_common.errors import ModelFileError
 
-__all__ = ["FORMS", "SIGNALS", "InputDesign", "InputStream", "history_matrix"]
+__all__ = ["FORMS", "SIGNALS", "InputDesign", "InputStream"]
 
 FORMS = ("raw", "diff", "laguerre")
 # Measured signals an estimator may use, in this order (never the plant's true state).
@@ -39,8 +44,9 @@ SIGNALS = ("w1", "me")
 class InputDesign:
     """Which delayed samples of measured w1 and me form the input vector."""
 
+    # The defaults here are the only ones: ``train.TrainConfig`` and the CLI inherit them.
     window: int = 3  # samples (or blocks) per signal; eq. 10 uses 3
-    form: str = "raw"  # raw samples or their backward differences
+    form: str = "diff"  # raw samples, their backward differences, or Laguerre filters
     block: int = 1  # samples per block mean; 1 = single samples
     pole: float = 0.0  # Laguerre pole a, 0 < a < 1 (laguerre form only)
 
@@ -116,6 +122,7 @@ class InputDesign:
         """F [n_inputs, 2 L]: inputs = F @ history, history = [w1 oldest..newest, me ...]."""
         if self.form == "laguerre":
             raise ValueError("a Laguerre design has no finite window matrix")
+        # Eq. 10 (and its difference and block-mean forms) as a matrix on the history.
         n, b, L = self.window, self.block, self.history
         # Rows of A pick the block means, newest block first, from a chronological window.
         A = np.zeros((n, L))
@@ -136,7 +143,6 @@ class InputDesign:
         F[n:, L:] = A
         return F
 
-
     def laguerre(self) -> tuple[np.ndarray, np.ndarray]:
         """(A [n, n], B [n]) of one signal's Laguerre state l(k) = A l(k-1) + B x(k)."""
         n, a = self.window, self.pole
@@ -154,13 +160,17 @@ class InputDesign:
         return A, B
 
     def features(self, w1: np.ndarray, me: np.ndarray) -> np.ndarray:
-        """Input rows X [N, n_inputs] of a whole run, exactly as ``InputStream`` makes them."""
-        if self.form != "laguerre":
-            return history_matrix(w1, me, self.history) @ self.matrix().T
+        """Input rows X [N, n_inputs] of a whole run: ``InputStream.push`` at every sample."""
+        w1 = np.asarray(w1, dtype=float)
+        me = np.asarray(me, dtype=float)
+        if w1.shape != me.shape or w1.ndim != 1:
+            raise ValueError(f"w1 {w1.shape} and me {me.shape}: expected two 1-D runs "
+                             "of one length")
         stream = InputStream(self)
-        X = np.empty((len(w1), self.n_inputs))
-        for k in range(len(w1)):
-            X[k] = stream.push(float(w1[k]), float(me[k]))
+        X = np.empty((w1.size, self.n_inputs))
+        push = stream.push
+        for k, (a, b) in enumerate(zip(w1.tolist(), me.tolist(), strict=True)):
+            X[k] = push(a, b)
         return X
 
 
@@ -207,6 +217,7 @@ class InputStream:
 
     def push(self, w1: float, me: float) -> np.ndarray:
         """Add sample k and return its input vector (a view: copy it to keep it)."""
+        # Eq. 10: the input vector of sample k from w1, me and their history.
         r = self.push_raw(w1, me)
         return r if self._lag else self._F @ r
 
@@ -238,13 +249,3 @@ class InputStream:
         # Oldest first: slots p+1 .. p+L hold samples k-L+1 .. k.
         return buf[:, p + 1:p + L + 1].ravel()
 
-
-def history_matrix(w1: np.ndarray, me: np.ndarray, L: int) -> np.ndarray:
-    """Rows k: [w1(k-L+1..k), me(k-L+1..k)], samples before the run held at sample 0."""
-    w1 = np.asarray(w1, dtype=float)
-    me = np.asarray(me, dtype=float)
-    n = w1.size
-    # Index k - L + 1 + i, clipped at 0: the estimator starts its history full of sample 0.
-    idx = np.arange(n)[:, None] - (L - 1) + np.arange(L)[None, :]
-    idx = np.maximum(idx, 0)
-    return np.concatenate([w1[idx], me[idx]], axis=1)

@@ -1,9 +1,10 @@
 """The neural (and linear) estimator at run time: numpy only, one sample at a time.
 
-Normalisation is folded into the weights once, so a step is: push (w1, me) into the
-input history, one matrix-vector product per layer, tanh. Both targets share one input
-stream and one stacked hidden layer when their input designs agree. No torch import
-here or in anything this module imports.
+Normalisation and the input design's matrix (eq. 10) are folded into the weights once,
+so a step is: push (w1, me) into the input history, then eq. 11 as ``arch.forward``
+computes it, two products and one tanh. Both targets share one input stream and one
+stacked hidden layer when their input designs agree. No torch import here or in
+anything this module imports.
 """
 
 from __future__ import annotations
@@ -12,14 +13,15 @@ import math
 
 import numpy as np
 
+from twomass_estimators.neural.arch import Layers, forward, stack
 from twomass_estimators.neural.features import InputDesign, InputStream
 from twomass_estimators.neural.modelfile import NeuralModel
 
 __all__ = ["NeuralEstimator"]
 
 
-def _folded(m: NeuralModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """(W [h, d], b [h], v [h], D [d], c) in p.u.: y = v tanh(W x + b) + D x + c."""
+def _folded(m: NeuralModel) -> dict[str, np.ndarray]:
+    """The model's parts (``Arch.split`` names) in p.u.: normalisation folded in."""
     p = m.arch.split(m.theta * m.mask)
     xo, xs, yo, ys = m.norm.x_offset, m.norm.x_scale, m.norm.y_offset, m.norm.y_scale
     W = p["W1"] / xs
@@ -29,7 +31,7 @@ def _folded(m: NeuralModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndar
     if m.arch.n_direct:
         D = ys * p["Wd"] / xs
     c = ys * float(p["b2"][0]) + yo - D @ xo
-    return W, b, v, D, c
+    return {"W1": W, "b1": b, "v": v, "b2": np.array([c]), "Wd": D}
 
 
 class NeuralEstimator:
@@ -42,24 +44,17 @@ class NeuralEstimator:
         self.connections: int | None = (None if w2.arch.arch == "linear" else
                                         w2.connections + ms.connections)
         self._shared = w2.design == ms.design
-        designs: list[InputDesign] = [w2.design] if self._shared else [w2.design, ms.design]
+        groups = [[w2, ms]] if self._shared else [[w2], [ms]]
+        designs: list[InputDesign] = [g[0].design for g in groups]
         self._streams = [InputStream(d) for d in designs]
-        f2, fs = _folded(w2), _folded(ms)
-        if self._shared:
-            # One stacked hidden layer: rows of w2's units, then ms's.
-            h2 = f2[0].shape[0]
-            self._W = np.vstack([f2[0], fs[0]])
-            self._b = np.concatenate([f2[1], fs[1]])
-            self._V = np.zeros((2, self._W.shape[0]))
-            self._V[0, :h2] = f2[2]
-            self._V[1, h2:] = fs[2]
-            D = np.vstack([f2[3], fs[3]])
-            # Outputs' direct part and hidden net inputs in one product with the raw
-            # history: z = M r + m, y = z[:2] + V tanh(z[2:]).
-            self._M = np.vstack([D, self._W]) @ self._streams[0].lift
-            self._m = np.concatenate([[f2[4], fs[4]], self._b])
-            self._hidden = self._W.shape[0] > 0
-        self._parts = [f2, fs]
+        # Each stream's networks read its raw history r directly: x = lift r (eq. 10).
+        self._nets: list[Layers] = [
+            stack([_folded(m) for m in g], g[0].arch.d).lifted(s.lift)
+            for g, s in zip(groups, self._streams, strict=True)]
+        # Bound once: attribute look-ups are a visible share of a 3-5 us step.
+        self._push = [s.push_raw for s in self._streams]
+        self._net = self._nets[0]
+        self._push0 = self._push[0]
 
     def reset(self) -> None:
         """Forget the history: the next step is sample 0 of a new run."""
@@ -71,17 +66,8 @@ class NeuralEstimator:
         if not (math.isfinite(w1) and math.isfinite(me)):
             return math.nan, math.nan
         if self._shared:
-            z = self._M @ self._streams[0].push_raw(w1, me)
-            z += self._m
-            if self._hidden:
-                y = z[:2] + self._V @ np.tanh(z[2:])
-                return float(y[0]), float(y[1])
-            return float(z[0]), float(z[1])
-        out = []
-        for stream, (W, b, v, D, c) in zip(self._streams, self._parts, strict=True):
-            x = stream.push(w1, me)
-            y = float(D @ x) + c
-            if W.shape[0]:
-                y += float(v @ np.tanh(W @ x + b))
-            out.append(y)
-        return out[0], out[1]
+            w2_hat, ms_hat = forward(self._net, self._push0(w1, me)).tolist()
+            return w2_hat, ms_hat
+        a = forward(self._net, self._push0(w1, me))
+        b = forward(self._nets[1], self._push[1](w1, me))
+        return float(a[0]), float(b[0])

@@ -1,18 +1,20 @@
-"""The networks in torch: forward pass and analytic Jacobian for Levenberg-Marquardt.
+"""The networks in torch, for training: eq. 11's forward pass and its analytic Jacobian.
 
-The layout of the weight vector is ``arch.Arch``'s; this module adds the torch side only.
+The layout of the weight vector (parts, shapes, where CF's direct weights sit) is
+``arch.Arch``'s, read through ``Arch.slices``; pruned connections are the zeros that
+``lm`` keeps out of every step. This is the only torch evaluation of eq. 11; the numpy
+one is ``arch.forward``, and a test checks the two agree on random weights and masks.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 
 from twomass_estimators.neural.arch import Arch
 
-__all__ = ["Net", "NetSpec"]
+__all__ = ["NetSpec"]
 
 
 @dataclass(frozen=True)
@@ -21,14 +23,14 @@ class NetSpec(Arch):
 
     def _hidden(self, theta: torch.Tensor, X: torch.Tensor) -> tuple[torch.Tensor,
                                                                      torch.Tensor]:
-        h, d = self.h, self.d
-        W1 = theta[: h * d].reshape(h, d)
-        b1 = theta[h * d: h * d + h]
-        v = theta[h * d + h: h * d + 2 * h]
-        H = torch.tanh(X @ W1.T + b1)
-        y = H @ v + theta[h * d + 2 * h]
+        """(hidden outputs H [N, h], outputs y [N]) for normalised inputs X [N, d]."""
+        s = self.slices
+        W1 = theta[s["W1"]].reshape(self.h, self.d)
+        # Eq. 11: y = v tanh(W1 x + b1) + b2 (+ Wd x for CF and linear).
+        H = torch.tanh(X @ W1.T + theta[s["b1"]])
+        y = H @ theta[s["v"]] + theta[s["b2"]]
         if self.n_direct:
-            y = y + X @ theta[h * d + 2 * h + 1:]
+            y = y + X @ theta[s["Wd"]]
         return H, y
 
     def forward(self, theta: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
@@ -38,36 +40,18 @@ class NetSpec(Arch):
     def jacobian(self, theta: torch.Tensor, X: torch.Tensor) -> tuple[torch.Tensor,
                                                                       torch.Tensor]:
         """(y [N], transposed Jacobian dy/dtheta [size, N]); analytic, rows contiguous."""
+        s = self.slices
         h, d = self.h, self.d
         H, y = self._hidden(theta, X)
-        v = theta[h * d + h: h * d + 2 * h]
-        Gt = ((1.0 - H * H) * v).T.contiguous()  # [h, N]: dy/da_j, a_j = net input of unit j
+        Gt = ((1.0 - H * H) * theta[s["v"]]).T.contiguous()  # [h, N]: dy/da_j, a = W1 x + b1
         Xt = X.T.contiguous()
         n = X.shape[0]
         J = torch.empty(self.size, n, dtype=X.dtype)
         if h:
-            torch.mul(Gt[:, None, :], Xt[None, :, :], out=J[: h * d].view(h, d, n))
-            J[h * d: h * d + h] = Gt
-            J[h * d + h: h * d + 2 * h] = H.T
-        J[h * d + 2 * h] = 1.0
+            torch.mul(Gt[:, None, :], Xt[None, :, :], out=J[s["W1"]].view(h, d, n))
+            J[s["b1"]] = Gt
+            J[s["v"]] = H.T
+        J[s["b2"]] = 1.0
         if self.n_direct:
-            J[h * d + 2 * h + 1:] = Xt
+            J[s["Wd"]] = Xt
         return y, J
-
-
-class Net(torch.nn.Module):
-    """A spec and its weights as a torch module, for use outside the trainer."""
-
-    def __init__(self, spec: NetSpec, theta: np.ndarray, mask: np.ndarray | None = None) -> None:
-        """Hold ``theta`` (zeroed where ``mask`` is 0) as one parameter vector."""
-        super().__init__()
-        self.spec = spec
-        m = np.ones(spec.size) if mask is None else np.asarray(mask, dtype=float)
-        self.mask: torch.Tensor
-        self.register_buffer("mask", torch.tensor(m, dtype=torch.float64))
-        self.theta = torch.nn.Parameter(torch.tensor(np.asarray(theta) * m,
-                                                     dtype=torch.float64))
-
-    def forward(self, X: torch.Tensor) -> torch.Tensor:
-        """Normalised outputs for normalised inputs X [N, d]."""
-        return self.spec.forward(self.theta * self.mask, X)

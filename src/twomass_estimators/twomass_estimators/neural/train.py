@@ -29,6 +29,9 @@ from twomass_estimators.neural.norm import TARGETS, Normalisation
 
 __all__ = ["TrainConfig", "eq12", "evaluate_rows", "fit_linear", "train"]
 
+# The input design's defaults are InputDesign's (features.py): one default for eq. 10.
+_DESIGN = InputDesign()
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -37,12 +40,14 @@ class TrainConfig:
     arch: str = param("ff", "ff (feedforwardnet), cf (cascadeforwardnet) or linear")
     target: str = param("w2", "estimated variable: w2 (load speed) or ms (shaft torque)")
     hidden: int = param(8, "hidden tanh units (eq. 11: 8)", lo=1, hi=64)
-    window: int = param(3, "samples (or Laguerre filters) per signal (eq. 10: 3)", lo=1,
-                        hi=64)
-    form: str = param("diff", "input form: raw samples, their differences (same "
+    window: int = param(_DESIGN.window, "samples (or Laguerre filters) per signal "
+                        "(eq. 10: 3)", lo=1, hi=64)
+    form: str = param(_DESIGN.form, "input form: raw samples, their differences (same "
                       "information) or laguerre filters")
-    block: int = param(1, "samples per block mean (1: single samples)", lo=1, hi=64)
-    pole: float = param(0.0, "Laguerre pole a (laguerre form only)", lo=0.0, hi=1.0)
+    block: int = param(_DESIGN.block, "samples per block mean (1: single samples)", lo=1,
+                       hi=64)
+    pole: float = param(_DESIGN.pole, "Laguerre pole a (laguerre form only)", lo=0.0,
+                        hi=1.0)
     val_fraction: float = param(0.2, "share of 500-sample blocks held out for validation "
                                 "when no validation bag is given", lo=0.0, hi=1.0)
     seed: int = param(0, "seed of the split and the initial weights", lo=0)
