@@ -22,7 +22,8 @@ from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 from twomass_common.errors import BagError
 
-__all__ = ["RunData", "RunWriter", "Series", "read_run", "sample_table"]
+__all__ = ["RunData", "RunWriter", "Series", "TolerantReader", "open_tolerant", "read_run",
+           "sample_table"]
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 RUN_INFO_KEY = "twomass.run_info"
@@ -220,6 +221,114 @@ def open_reader(path: str | Path) -> Reader:
     return reader
 
 
+@dataclass(frozen=True)
+class _Ext:
+    serialization_format: str
+    offered_qos_profiles: list[Any]
+
+
+@dataclass(frozen=True)
+class _Conn:
+    """The part of a rosbags connection that readers of a salvaged bag use."""
+
+    id: int
+    topic: str
+    msgtype: str
+    ext: _Ext
+
+
+class TolerantReader:
+    """A reader that gets every intact message of an MCAP bag, whatever is damaged.
+
+    The same ``connections`` / ``messages(connections=...)`` / ``close()`` as a rosbags
+    reader; ``damage`` lists, one line each, what could not be read (empty: nothing).
+    """
+
+    def __init__(self, path: Path, file: Path) -> None:
+        """Scan ``file`` (the .mcap of bag ``path``) once for its channels and damage."""
+        from rosbags.rosbag2.metadata import parse_qos
+
+        from twomass_bags.health import inspect
+        from twomass_bags.salvage import McapScan
+
+        self.path, self.file = path, file
+        health = inspect(path)
+        self.damage = health.damage_lines() + [
+            p for p in health.problems if "damaged at bytes" not in p]
+        scan = McapScan(file)
+        for _ in scan.messages():
+            pass
+        conns = []
+        for ch in sorted(scan.channels.values(), key=lambda c: c.id):
+            schema = scan.schemas.get(ch.schema_id)
+            if schema is None:
+                continue
+            qos = ch.metadata.get("offered_qos_profiles", "")
+            try:
+                profiles = list(parse_qos(qos)) if qos else []
+            except Exception:  # unparsable QoS text: the defaults
+                profiles = []
+            conns.append(_Conn(ch.id, ch.topic, schema.name,
+                               _Ext(ch.message_encoding or "cdr", profiles)))
+        self.connections = conns
+
+    def messages(self, connections: Sequence[Any] | None = None, *, since: int | None = None,
+                 until: int | None = None) -> Iterable[tuple[Any, int, bytes]]:
+        """(connection, log time, bytes) of the intact messages in [since, until), file order."""
+        from twomass_bags.salvage import McapScan
+
+        by_id = {c.id: c for c in (connections if connections is not None
+                                   else self.connections)}
+        for cid, t, data in McapScan(self.file).messages():
+            conn = by_id.get(cid)
+            if conn is not None and (since is None or t >= since) and (until is None
+                                                                       or t < until):
+                yield conn, t, data
+
+    def stretches(self, topic: str = topics.MEASUREMENT) -> list[_Window]:
+        """The bag cut where samples of ``topic`` are missing: one reader per unbroken run.
+
+        A step of the log time more than 1.5 times the usual sample period is a gap; an
+        intact bag is one stretch.
+        """
+        ids = {c.id for c in self.connections if c.topic == topic}
+        t = np.array([m for _c, m, _d in self.messages([c for c in self.connections
+                                                        if c.id in ids])], dtype=np.int64)
+        if t.size < 3:
+            return [_Window(self, None, None)]
+        dt = np.diff(t)
+        cut = np.flatnonzero(dt > 1.5 * np.median(dt)) + 1
+        starts = [None, *t[cut].tolist()]
+        ends = [*t[cut].tolist(), None]
+        return [_Window(self, a, b) for a, b in zip(starts, ends, strict=True)]
+
+    def close(self) -> None:
+        """Nothing to release (each pass opens and closes the file)."""
+
+
+class _Window:
+    """The messages of a TolerantReader within [since, until) of log time."""
+
+    def __init__(self, reader: TolerantReader, since: int | None, until: int | None) -> None:
+        self.reader, self.since, self.until = reader, since, until
+
+    def messages(self, connections: Sequence[Any] | None = None
+                 ) -> Iterable[tuple[Any, int, bytes]]:
+        """As ``TolerantReader.messages``, limited to this stretch."""
+        return self.reader.messages(connections, since=self.since, until=self.until)
+
+
+def open_tolerant(path: str | Path) -> Any:
+    """A reader of every intact message: ``TolerantReader`` for MCAP, rosbags for sqlite3."""
+    from twomass_bags.health import storage_file
+
+    p = Path(path)
+    storage, file = storage_file(p)
+    if storage != "mcap":
+        return open_reader(p)
+    return TolerantReader(p, file)
+
+
 def _first_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return text[0] if text else type(exc).__name__
@@ -241,7 +350,8 @@ def read_run(path: str | Path, *, topic_names: Sequence[str] | None = None) -> R
             raws.setdefault(conn.topic, []).append(bytes(raw))
         text = None
     except Exception as exc:
-        raise BagError(f"bag '{p}' is unreadable: {_first_line(exc)}") from None
+        raise BagError(f"bag '{p}' is unreadable: {_first_line(exc)} ('twomass bag repair "
+                       f"{p}' rebuilds it from its intact parts)") from None
     finally:
         reader.close()
     series: dict[str, Series] = {}
@@ -259,13 +369,43 @@ def read_run(path: str | Path, *, topic_names: Sequence[str] | None = None) -> R
     return RunData(p, info, series, {t: len(m) for t, m in raws.items()}, types)
 
 
+def _checked(run: RunData, topic: str) -> Series:
+    """A sample topic in stamp order; repeated stamps or non-finite values are a BagError.
+
+    One message per sample and stamp is the contract; a stamp that repeats means two
+    runs were mixed into one bag, and matching by stamp would pair samples of different
+    runs. Neither the simulator nor the graph publishes a non-finite value (nodes end
+    instead), so a NaN or inf in a bag is damage, never a missing sample.
+    """
+    s = run.topic(topic)
+    if s.t_ns.size > 1 and not bool(np.all(np.diff(s.t_ns) > 0)):
+        order = np.argsort(s.t_ns, kind="stable")
+        t = s.t_ns[order]
+        rep = np.flatnonzero(np.diff(t) == 0)
+        if rep.size:
+            raise BagError(f"bag '{run.path}': {topic} repeats stamp t = {t[rep[0]] / 1e9:.6f} s "
+                           f"({rep.size} repeated stamps; two runs in one bag?); expected one "
+                           "message per sample")
+        s = Series(s.names, t, s.values[order],
+                   [s.frame_ids[i] for i in order.tolist()] if s.frame_ids else [])
+        run.series[topic] = s
+    bad = ~np.isfinite(s.values)
+    if bool(bad.any()):
+        k, j = (int(v[0]) for v in np.nonzero(bad))
+        raise BagError(f"bag '{run.path}': {topic} field {s.names[j]} is {s.values[k, j]} at "
+                       f"t = {s.t_ns[k] / 1e9:.6f} s (expected finite values: the simulator "
+                       "and the graph never publish non-finite ones)")
+    return s
+
+
 def sample_table(run: RunData) -> dict[str, Any]:
     """One row per control sample, per unit, t in s: the columns of ``twomass bag export``.
 
     Rows are the samples of the true-state topic; other topics are matched by stamp,
-    and a sample a topic lacks is NaN there (a gap is visible, never filled in).
+    and a sample a topic lacks is NaN there (a gap is visible, never filled in). Repeated
+    stamps and non-finite values in the bag are refused (``_checked``).
     """
-    state = run.topic(topics.STATE)
+    state = _checked(run, topics.STATE)
     t_ns = state.t_ns
     cols: dict[str, Any] = {"t": t_ns / 1e9}
 
@@ -276,9 +416,9 @@ def sample_table(run: RunData) -> dict[str, Any]:
         out[idx[ok]] = series[name][ok]
         return out
 
-    ref = run.topic(topics.REFERENCE)
-    meas = run.topic(topics.MEASUREMENT)
-    cmd = run.topic(topics.COMMAND)
+    ref = _checked(run, topics.REFERENCE)
+    meas = _checked(run, topics.MEASUREMENT)
+    cmd = _checked(run, topics.COMMAND)
     cols["w_ref"] = aligned(ref, "w_ref")
     cols["mL"] = state["mL"]
     for name in ("w1", "w2", "ms", "me"):
@@ -293,7 +433,7 @@ def sample_table(run: RunData) -> dict[str, Any]:
             fb[i] = cmd.frame_ids[j]
     cols["feedback"] = fb
     for name in run.estimators:
-        est = run.series[topics.estimate_topic(name)]
+        est = _checked(run, topics.estimate_topic(name))
         for sig in topics.ESTIMATE_NAMES:
             cols[f"{name}.{sig}"] = aligned(est, sig)
     return cols

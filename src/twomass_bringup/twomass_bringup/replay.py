@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from twomass_bags.bagio import open_reader
+from twomass_bags.bagio import open_tolerant
 from twomass_bags.codec import typestore
 from twomass_bags.writer import BagRecorder
 from twomass_common import topics
@@ -130,7 +130,9 @@ def replay(bag: str | Path, out: str | Path, names: Sequence[str], *, model: str
         raise BagError("replay: no estimator names given (expected e.g. --estimators kalman)")
     if len(set(names)) != len(names):
         raise BagError(f"replay: estimator names repeat: {', '.join(names)}")
-    reader = open_reader(bag)
+    reader = open_tolerant(bag)  # a damaged chunk costs its samples, not the replay
+    for line in getattr(reader, "damage", []):
+        print(f"warning: bag '{bag}': {line}; replaying the intact rest", file=sys.stderr)
     try:
         if not any(c.topic == topics.MEASUREMENT for c in reader.connections):
             have = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
@@ -147,8 +149,11 @@ def replay(bag: str | Path, out: str | Path, names: Sequence[str], *, model: str
             for n in names:
                 rec.add(topics.estimate_topic(n), topics.JOINT_STATE)
             models = info.get("models") if isinstance(info.get("models"), dict) else {}
-            _drive(reader, conns, rec, names, model=model, models=models or {},
-                   preset=preset, timeout=timeout, window=max(1, window))
+            # A damaged bag is replayed stretch by stretch of unbroken samples, with fresh
+            # estimator nodes after each gap (lockstep nodes wait for every sample).
+            for part in getattr(reader, "stretches", lambda: [reader])():
+                _drive(part, conns, rec, names, model=model, models=models or {},
+                       preset=preset, timeout=timeout, window=max(1, window))
             ok = True
         finally:
             try:
