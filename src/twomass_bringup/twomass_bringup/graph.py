@@ -9,6 +9,7 @@ the first sample, which is how the launcher knows the graph is connected.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 from collections.abc import Mapping
@@ -20,10 +21,13 @@ from typing import Any
 from twomass_common import topics
 from twomass_common.config import load_yaml_mapping, to_dict
 from twomass_common.errors import ConfigError
+from twomass_control.controller import ControllerParams
+from twomass_estimators import registry
+from twomass_plant.params import PlantParams
 from twomass_sim.runconfig import RunConfig
 
-__all__ = ["ROLES", "GraphSpec", "NodeLaunch", "NodeSpec", "find_graph", "load_graph",
-           "plan", "recorded_topics"]
+__all__ = ["ROLES", "GraphSpec", "NodeLaunch", "NodeSpec", "declared_parameters",
+           "find_graph", "load_graph", "plan", "recorded_topics"]
 
 ROLES = ("plant", "reference", "controller", "estimator", "recorder", "other")
 MODES = ("lockstep", "realtime")
@@ -33,6 +37,21 @@ _NODE_KEYS = {"executable", "role", "parameters", "remap", "namespace", "args", 
 # Console scripts whose nodes ``twomass-nodes`` can host in a shared process
 # (twomass_nodes.host.HOSTABLE; not imported here: that pulls in rclpy).
 HOSTABLE = ("twomass-plant", "twomass-reference", "twomass-controller", "twomass-estimator")
+# Parameters every rclpy node declares itself.
+_RCLPY_PARAMS = ("use_sim_time", "start_type_description_service")
+# What each node of ours declares besides the fields of its config dataclass (the node
+# classes in twomass_nodes; not imported here: that pulls in rclpy). A node refuses an
+# undeclared override itself too; this list lets a launch refuse it before any start.
+_NODE_PARAMS: dict[str, tuple[str, ...]] = {
+    "twomass-plant": ("mode", "scenario", "preset", "rate", "keep_running", "timeout",
+                      "running"),
+    "twomass-reference": ("mode", "scenario", "Ts"),
+    "twomass-controller": ("mode", "scenario", "feedback", "feedback_fallback",
+                           "feedback_timeout"),
+    "twomass-estimator": ("mode", "estimator", "model", "preset", "Ts"),
+    "twomass-recorder": ("output", "topics", "storage", "compress", "flush_period",
+                         "discovery_period", "run_id"),
+}
 
 
 @dataclass(frozen=True)
@@ -200,6 +219,42 @@ def load_graph(name_or_path: str) -> GraphSpec:
                      tuple(nodes))
 
 
+def declared_parameters(executable: str, *, estimator: str = "", preset: str = "rig",
+                        model: str | None = None) -> frozenset[str] | None:
+    """Names of the parameters a node executable declares; None for one not of ours.
+
+    ``estimator``, ``preset`` and ``model``: for twomass-estimator, whose estimator may
+    declare the fields of its own config (kalman, luenberger).
+    """
+    exe = Path(executable).name
+    if exe not in _NODE_PARAMS:
+        return None
+    names = {*_RCLPY_PARAMS, *_NODE_PARAMS[exe]}
+    if exe == "twomass-plant":
+        names |= {f.name for f in dataclasses.fields(PlantParams)}
+    elif exe == "twomass-controller":
+        names |= {f.name for f in dataclasses.fields(ControllerParams)}
+    elif exe == "twomass-estimator" and estimator:
+        cfg = registry.config_of(estimator, preset=preset, model=model or None)
+        if cfg is not None:
+            names |= {f.name for f in dataclasses.fields(cfg)}
+    return frozenset(names)
+
+
+def _check_parameters(spec: NodeSpec, name: str, where: Path, *, estimator: str,
+                      preset: str, model: str | None) -> None:
+    """Refuse a graph file's parameter that the node does not declare (a typo)."""
+    known = declared_parameters(spec.executable, estimator=estimator, preset=preset,
+                                model=model)
+    if known is None:
+        return
+    unknown = sorted(set(spec.parameters) - known)
+    if unknown:
+        raise ConfigError(f"{where}: node {name!r} ({Path(spec.executable).name}) has no "
+                          f"parameter {unknown[0]!r} (expected one of: "
+                          f"{', '.join(sorted(known))})")
+
+
 def recorded_topics(cfg: RunConfig, mode: str) -> list[str]:
     """The contract topics a run of ``cfg`` produces (what ``--record`` keeps).
 
@@ -294,6 +349,8 @@ def plan(graph: GraphSpec, cfg: RunConfig, *, scenario: str, mode: str = "lockst
             params = _role_params(spec.role, cfg, scenario=scenario, mode=mode, rate=rate,
                                   keep_running=keep_running, estimator=est, record=record,
                                   storage=storage)
+            _check_parameters(spec, name, graph.path, estimator=est, preset=cfg.preset,
+                              model=cfg.models.get(est))
             params.update(spec.parameters)
             pubs, subs = _endpoints(spec.role, cfg, mode, est, spec.remap)
             # Only the fed-back estimator is on the lockstep's critical path: it may share

@@ -3,19 +3,40 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
+from pathlib import Path
 
 from twomass_cli.cmd_simulate import add_run_options, config_from
 
-__all__ = ["register"]
+__all__ = ["check_options", "register"]
+
+
+def check_options(rate: float, record: str | None) -> None:
+    """Refuse ``--rate`` and ``--record`` values the graph would only fail on once started."""
+    from twomass_common.errors import ConfigError
+
+    if not (math.isfinite(rate) and rate >= 0):
+        raise ConfigError(f"--rate {rate}: expected a finite number >= 0 (0: as fast as "
+                          "possible)")
+    if record is not None:
+        bag = Path(record)
+        if not record.strip() or bag.name in ("", ".", ".."):
+            raise ConfigError(f"--record {record!r}: expected the path of a new bag folder")
+        if bag.exists():
+            raise ConfigError(f"output bag '{record}' already exists (expected a new folder)")
+        parent = bag.resolve().parent
+        if not parent.is_dir():
+            raise ConfigError(f"output bag '{record}': folder '{bag.parent}' does not exist")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise ConfigError(f"output bag '{record}': folder '{bag.parent}' is not writable")
 
 
 def _run(args: argparse.Namespace) -> int:
     from twomass_bringup.launcher import run_graph
-    from twomass_common.errors import ConfigError
 
-    if args.rate < 0:
-        raise ConfigError(f"--rate {args.rate}: expected >= 0 (0: as fast as possible)")
+    check_options(args.rate, args.record)
     cfg = config_from(args)
     res = run_graph(cfg, scenario=args.scenario, graph=args.graph, mode=args.mode,
                     rate=args.rate, record=args.record, keep_running=args.keep_running,

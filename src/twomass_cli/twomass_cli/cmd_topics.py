@@ -110,6 +110,58 @@ def _qos_for(infos: list[Any], *, latched: bool) -> Any:
                       else DurabilityPolicy.VOLATILE)
 
 
+def _check_topic(name: str) -> str:
+    """``name`` as an absolute topic name; an invalid ROS name is a one-line ConfigError."""
+    from rclpy.exceptions import NameValidationException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+
+    from twomass_common.errors import ConfigError
+
+    full = name if name.startswith("/") else f"/{name}"
+    try:
+        validate_full_topic_name(full)
+    except NameValidationException as exc:
+        raise ConfigError(f"topic {name!r} is not a valid ROS topic name ({_why(exc)}; "
+                          "expected e.g. /twomass/measurement)") from None
+    return full
+
+
+def _check_node(name: str) -> str:
+    """``name`` as a fully qualified node name; an invalid one is a one-line ConfigError."""
+    from rclpy.exceptions import NameValidationException
+    from rclpy.validate_namespace import validate_namespace
+    from rclpy.validate_node_name import validate_node_name
+
+    from twomass_common.errors import ConfigError
+
+    full = name if name.startswith("/") else f"/{name}"
+    ns, _, base = full.rpartition("/")
+    try:
+        validate_namespace(ns or "/")
+        validate_node_name(base)
+    except NameValidationException as exc:
+        raise ConfigError(f"node {name!r} is not a valid ROS node name ({_why(exc)}; "
+                          "expected e.g. /controller)") from None
+    return full
+
+
+def _check_parameter(name: str) -> str:
+    """A parameter name as ROS allows it; else a one-line ConfigError."""
+    from twomass_common.errors import ConfigError
+
+    if not name or name.startswith(".") or name.endswith(".") or ".." in name \
+            or any(c.isspace() for c in name):
+        raise ConfigError(f"parameter name {name!r} is not valid (expected e.g. w0 or "
+                          "feedback)")
+    return name
+
+
+def _why(exc: BaseException) -> str:
+    """rclpy's reason for refusing a name, on one line and without the caret marker."""
+    text = " ".join(str(exc).split())
+    return text.split(", at /")[0].removesuffix("^").strip().rstrip(":")
+
+
 # -- node / topic ---------------------------------------------------------------------
 
 def _node_list(args: argparse.Namespace) -> int:
@@ -148,6 +200,8 @@ def _echo(args: argparse.Namespace) -> int:
 
     from twomass_nodes.executor import spin_until
 
+    args.topic = _check_topic(args.topic)
+
     with _session(args.wait) as (node, ex):
         msgtype, infos = _publishers(node, ex, args.topic, args.timeout)
         got: list[Any] = []
@@ -180,6 +234,8 @@ def _hz(args: argparse.Namespace) -> int:
 
     from twomass_nodes.executor import spin_until
 
+    args.topic = _check_topic(args.topic)
+
     with _session(args.wait) as (node, ex):
         msgtype, infos = _publishers(node, ex, args.topic, args.timeout)
         arrivals: list[float] = []
@@ -205,6 +261,7 @@ def _hz(args: argparse.Namespace) -> int:
 def _param_list(args: argparse.Namespace) -> int:
     from twomass_nodes.paramclient import list_parameters
 
+    args.node = _check_node(args.node)
     with _session(args.wait) as (node, ex):
         names = list_parameters(node, ex, args.node, args.timeout)
     for n in names:
@@ -215,6 +272,7 @@ def _param_list(args: argparse.Namespace) -> int:
 def _param_get(args: argparse.Namespace) -> int:
     from twomass_nodes.paramclient import get_parameters, value_text
 
+    args.node, args.name = _check_node(args.node), _check_parameter(args.name)
     with _session(args.wait) as (node, ex):
         value = get_parameters(node, ex, args.node, [args.name], args.timeout)[args.name]
     print(value_text(value) if not (isinstance(value, float) and math.isfinite(value))
@@ -225,6 +283,7 @@ def _param_get(args: argparse.Namespace) -> int:
 def _param_set(args: argparse.Namespace) -> int:
     from twomass_nodes.paramclient import set_parameter, value_text
 
+    args.node, args.name = _check_node(args.node), _check_parameter(args.name)
     with _session(args.wait) as (node, ex):
         value = set_parameter(node, ex, args.node, args.name, args.value, args.timeout)
     print(f"set {args.node} {args.name} = {value_text(value)}")

@@ -10,20 +10,26 @@ samples are acknowledged, then rclpy shuts down (a plain rclpy node would get
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
+import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Protocol
 
 import rclpy
+from rclpy.exceptions import NameValidationException
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from twomass_common.errors import TwomassError
+from twomass_nodes.params import refuse_undeclared_overrides
 
-__all__ = ["SpinningNode", "make_executor", "run_node", "run_nodes", "spin_until"]
+__all__ = ["SpinningNode", "make_executor", "ros_args_error", "run_node", "run_nodes",
+           "spin_until", "stderr_replayed_on_success"]
 
 # Longest a spin_once may block: how quickly a loop notices a flag set outside callbacks.
 IDLE_TIMEOUT = 0.1  # s
@@ -64,6 +70,45 @@ def spin_until(executor: Executor, done: Callable[[], bool], timeout: float) -> 
     return True
 
 
+@contextlib.contextmanager
+def stderr_replayed_on_success() -> Iterator[None]:
+    """Hold back what C code writes to stderr in the block; replay it unless it raises.
+
+    rcl logs "Failed to parse global arguments" itself before rclpy raises; the one
+    line of ours that names the bad argument says it better.
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        ok = False
+        try:
+            yield
+            ok = True
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if ok:
+                held.seek(0)
+                text = held.read()
+                if text:
+                    sys.stderr.buffer.write(text)
+                    sys.stderr.flush()
+
+
+def ros_args_error(exc: BaseException) -> str:
+    """One line for rcl's complaint about ``--ros-args`` (its C source locations dropped)."""
+    if type(exc).__name__ == "UnknownROSArgsError":
+        return (f"unknown ROS arguments {exc} (expected --ros-args with -r FROM:=TO, "
+                "-p NAME:=VALUE, --params-file FILE, --log-level LEVEL)")
+    text = " ".join(str(exc).split())
+    for prefix in ("failed to initialize rcl: ", "Failed to parse ROS arguments: "):
+        text = text.removeprefix(prefix)
+    text = text.split(". Error:")[0].split(", at /")[0]
+    return (f"bad ROS arguments: {text} (expected -r FROM:=TO with valid ROS names, "
+            "-p NAME:=VALUE, --params-file FILE)")
+
+
 def run_node(factory: Callable[[], SpinningNode], *, prog: str,
              args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin it, shut down; returns the exit code.
@@ -96,14 +141,25 @@ def run_nodes(factories: Sequence[Callable[[], SpinningNode]],
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    rclpy.init(args=list(args) if args is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
     try:
+        try:
+            with stderr_replayed_on_success():
+                rclpy.init(args=list(args) if args is not None else sys.argv,
+                           signal_handler_options=SignalHandlerOptions.NO)
+        except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
+            print(f"{prog}: error: {ros_args_error(exc)}", file=sys.stderr, flush=True)
+            return 2
         try:
             for factory in factories:
                 nodes.append(factory())
+            for node in nodes:
+                refuse_undeclared_overrides(node)  # type: ignore[arg-type]
         except TwomassError as exc:
             print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
+            return 2
+        except (_rclpy.RCLError, _rclpy.UnknownROSArgsError, NameValidationException) as exc:
+            # Node-local --ros-args (twomass-nodes) are parsed when the node is made.
+            print(f"{prog}: error: {ros_args_error(exc)}", file=sys.stderr, flush=True)
             return 2
         executor = make_executor()
         for node in nodes:

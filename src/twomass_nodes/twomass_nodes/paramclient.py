@@ -55,6 +55,12 @@ def get_parameters(node: Node, executor: Executor, target: str, names: list[str]
     """Values of ``names`` on node ``target``; an undeclared name is a ConfigError."""
     client = client or _client(node, executor, target, timeout)
     res = _wait(executor, client.get_parameters(names), timeout, f"{target} get")
+    if len(res.values) != len(names):
+        # rclpy answers with no values at all when one of the names is not declared.
+        have = list_parameters(node, executor, target, timeout)
+        missing = [n for n in names if n not in have] or names
+        raise ConfigError(f"node {target!r} has no parameter {missing[0]!r} (expected one "
+                          f"of: {', '.join(have)})")
     out: dict[str, Any] = {}
     for name, value in zip(names, res.values, strict=True):
         if value.type == ParameterType.PARAMETER_NOT_SET:

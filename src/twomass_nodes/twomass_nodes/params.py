@@ -31,7 +31,7 @@ from rclpy.parameter import Parameter
 from twomass_common.config import override
 from twomass_common.errors import ConfigError, TwomassError
 
-__all__ = ["ConfigParameters", "declare_value"]
+__all__ = ["ConfigParameters", "declare_value", "refuse_undeclared_overrides"]
 
 C = TypeVar("C")
 
@@ -83,10 +83,40 @@ def declare_value(node: Node, name: str, default: Any, doc: str, *,
         doc = f"{doc} (one of: {', '.join(choices)})"
     value = _declare(node, name, default,
                      _descriptor(name, default, doc, unit, lo, hi, read_only))
+    if isinstance(default, float):
+        # Declared with dynamic typing (a YAML 45 is an integer), so check the type here.
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or math.isnan(value):
+            raise ConfigError(f"parameter '{node.get_name()}.{name}' = {value!r}: expected "
+                              "a number")
+        value = float(value)
+        u = f" {unit}" if unit else ""
+        if lo is not None and value < lo:
+            raise ConfigError(f"parameter '{node.get_name()}.{name}' = {value}{u}: expected "
+                              f">= {lo}{u}")
+        if hi is not None and value > hi:
+            raise ConfigError(f"parameter '{node.get_name()}.{name}' = {value}{u}: expected "
+                              f"<= {hi}{u}")
     if choices and value not in choices:
         raise ConfigError(f"parameter '{node.get_name()}.{name}' = {value!r} (expected one "
                           f"of: {', '.join(choices)})")
     return value
+
+
+def refuse_undeclared_overrides(node: Node) -> None:
+    """After a node declared its parameters: any override (``-p``, ``--params-file``)
+    of a name it does not declare is a one-line ConfigError naming the known ones.
+
+    rclpy keeps such overrides aside and the node runs with its defaults; a typo such
+    as ``w00:=45`` for ``w0`` would silently change nothing.
+    """
+    overrides = getattr(node, "_parameter_overrides", None) or {}
+    unknown = sorted(name for name in overrides if not node.has_parameter(name))
+    if unknown:
+        known = ", ".join(sorted(node._parameters))
+        more = f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else ""
+        raise ConfigError(f"node '{node.get_fully_qualified_name()}' has no parameter "
+                          f"'{unknown[0]}'{more} (expected one of: {known})")
 
 
 class ConfigParameters(Generic[C]):

@@ -18,16 +18,27 @@ from typing import Any
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    NameValidationException,
+    ParameterException,
+)
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_endpoint_info import TopicEndpointInfo
+from rclpy.validate_full_topic_name import validate_full_topic_name
+from rclpy.validate_topic_name import validate_topic_name
 from rosbags.interfaces import Qos
 
 from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
 from twomass_common import topics
-from twomass_common.errors import BagError, TwomassError
+from twomass_common.errors import BagError, ConfigError, TwomassError
+from twomass_nodes.executor import ros_args_error, stderr_replayed_on_success
+from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 
 __all__ = ["RecorderNode", "main", "message_class"]
 
@@ -81,18 +92,23 @@ class RecorderNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         """Read the parameters, open the bag and start discovering topics."""
         super().__init__("twomass_recorder", **kwargs)
-        output = str(self.declare_parameter("output", "").value)
-        wanted = list(self.declare_parameter("topics", [""]).value or [])
-        storage = str(self.declare_parameter("storage", "mcap").value)
-        compress = bool(self.declare_parameter("compress", True).value)
-        flush = float(self.declare_parameter("flush_period", DEFAULT_FLUSH_PERIOD).value)
-        discovery = float(self.declare_parameter("discovery_period", 0.5).value)
+        output = str(declare_value(self, "output", "", "new bag folder to record into"))
+        wanted = list(self._declare_topics() or [])
+        storage = str(declare_value(self, "storage", "mcap", "bag storage",
+                                    choices=("mcap", "sqlite3")))
+        compress = bool(declare_value(self, "compress", True, "zstd chunks (MCAP only)"))
+        flush = float(declare_value(self, "flush_period", DEFAULT_FLUSH_PERIOD,
+                                    "most seconds between two flushes of the bag", unit="s",
+                                    lo=1e-3, hi=3600.0))
+        discovery = float(declare_value(self, "discovery_period", 0.5, "seconds between two "
+                                        "looks for new topics", unit="s", lo=1e-3, hi=3600.0))
         # Set by the launcher: the run record of any other run is refused.
         self.run_id = str(self.declare_parameter("run_id", "").value)
         self.failure = ""
         if not output:
             raise BagError("recorder: parameter 'output' is empty (expected a new bag folder)")
-        self.wanted = [t for t in wanted if t]
+        self.wanted = [self._full_topic_name(t) for t in wanted if t]
+        refuse_undeclared_overrides(self)  # before the bag exists: nothing half-made
         self.bag = BagRecorder(output, storage=storage, compress=compress, flush_period=flush)
         self._subs: dict[str, Any] = {}
         self._warned: set[str] = set()
@@ -108,6 +124,31 @@ class RecorderNode(Node):
         self.create_timer(discovery, self._discover, clock=steady)
         self.create_timer(min(flush / 2, 0.25), self.bag.poll, clock=steady)
         self._discover()
+
+    def _declare_topics(self) -> list[str]:
+        """The ``topics`` string array; a value of another type is a ConfigError."""
+        try:
+            value = self.declare_parameter("topics", [""]).value
+        except (InvalidParameterTypeException, InvalidParameterValueException,
+                ParameterException) as exc:
+            raise ConfigError(f"parameter '{self.get_name()}.topics': {exc} (expected a "
+                              "list of topic names)") from None
+        if not isinstance(value, (list, tuple)) or not all(isinstance(t, str) for t in value):
+            raise ConfigError(f"parameter '{self.get_name()}.topics' = {value!r}: expected a "
+                              "list of topic names")
+        return list(value)
+
+    def _full_topic_name(self, topic: str) -> str:
+        """``topic`` expanded as the node's subscriptions would; a bad name is refused."""
+        try:
+            validate_topic_name(topic)
+            full = self.resolve_topic_name(topic)
+            validate_full_topic_name(full)
+        except (NameValidationException, _rclpy.RCLError) as exc:
+            why = " ".join(str(exc).split()).split(", at /")[0]
+            raise ConfigError(f"topic {topic!r} is not a valid ROS topic name ({why}; "
+                              "expected e.g. /twomass/measurement)") from None
+        return full
 
     def _log_time(self, msgtype: str) -> Callable[[bytes], int]:
         """Log time of a message: wall clock, or on sim time its stamp (else the last one)."""
@@ -193,10 +234,15 @@ def _report(bag: BagRecorder) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; bad parameters or a failed disk exit with 2."""
-    rclpy.init(args=list(argv) if argv is not None else sys.argv)
     node: RecorderNode | None = None
     code = 0
     try:
+        try:
+            with stderr_replayed_on_success():
+                rclpy.init(args=list(argv) if argv is not None else sys.argv)
+        except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
+            print(f"twomass: error: {ros_args_error(exc)}", file=sys.stderr, flush=True)
+            return 2
         node = RecorderNode()
         executor = EventsExecutor()
         executor.add_node(node)

@@ -12,7 +12,7 @@ from twomass_common.config import load_yaml_mapping, override, parse_assignments
 from twomass_common.errors import ConfigError
 from twomass_common.scenarios import Scenario
 from twomass_control.controller import ControllerParams, gains
-from twomass_plant.params import PlantParams, preset
+from twomass_plant.params import PlantParams, check_run, preset
 
 __all__ = ["FEEDBACK_BUILTIN", "RunConfig", "from_record", "resolve"]
 
@@ -71,11 +71,12 @@ def resolve(*, scenario: str, plant: str = "rig", feedback: str = "true",
         _merge(values, load_yaml_mapping(params_file, "parameter file"), str(params_file))
     _merge(values, parse_assignments(assignments or []), "--set")
     plant_p = override(preset(plant), values.get("plant", {}), "plant")
+    check_run(plant_p, scen.duration)  # before any per-sample array exists
     ctrl_values = {**dict(scen.controller), **values.get("controller", {})}
-    if "Ts" in ctrl_values and float(ctrl_values["Ts"]) != plant_p.Ts:
+    ctrl_p = override(ControllerParams(), ctrl_values, "controller")
+    if "Ts" in ctrl_values and ctrl_p.Ts != plant_p.Ts:
         raise ConfigError(f"parameter 'controller.Ts' = {ctrl_values['Ts']}: expected the "
                           f"plant's sampling period {plant_p.Ts} s (set plant.Ts instead)")
-    ctrl_p = override(ControllerParams(), ctrl_values, "controller")
     ctrl_p = dataclasses.replace(ctrl_p, Ts=plant_p.Ts)
     ests = tuple(dict.fromkeys(estimators))
     if feedback not in FEEDBACK_BUILTIN and feedback not in ests:
@@ -90,8 +91,12 @@ def from_record(info: dict[str, Any], where: str) -> RunConfig:
     try:
         scen = scenarios.from_mapping(info["scenario"], where)
         plant_p = override(PlantParams(), info["plant"], "plant")
+        check_run(plant_p, scen.duration)
         ctrl_p = override(ControllerParams(), info["controller"], "controller")
         return RunConfig(scen, str(info["preset"]), plant_p, ctrl_p, str(info["feedback"]),
                          tuple(info.get("estimators", ())), dict(info.get("models", {})))
     except KeyError as exc:
         raise BagError(f"{where}: run_info lacks {exc.args[0]!r}; cannot repeat the run") from None
+    except (TypeError, AttributeError, ValueError):
+        raise BagError(f"{where}: run_info is malformed (expected the mapping a run "
+                       "writes); cannot repeat the run") from None
