@@ -96,3 +96,13 @@ def test_invalid_ros_names_are_one_line(args: tuple[str, ...]) -> None:
     """An invalid node, topic or parameter name is refused before any discovery."""
     line = _one_line(run_cli(*args, "--timeout", "1"))
     assert "not a valid" in line or "not valid" in line
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (("topic", "hz", "/x", "--duration", "nan"), "--duration nan"),
+    (("topic", "echo", "/x", "--count", "0"), "--count 0"),
+    (("param", "list", "/controller", "--timeout", "-1"), "--timeout -1"),
+])
+def test_tool_numbers_are_checked(args: tuple[str, ...], words: str) -> None:
+    """NaN or negative times and counts are refused before any discovery."""
+    assert words in _one_line(run_cli(*args))

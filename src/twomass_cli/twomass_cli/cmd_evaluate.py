@@ -42,6 +42,7 @@ def _ints(text: str, what: str) -> list[int]:
 
 def _study(args: argparse.Namespace) -> int:
     import json
+    import math
 
     import torch
     from tqdm import tqdm
@@ -83,8 +84,13 @@ def _study(args: argparse.Namespace) -> int:
         bar.close()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "study.json").write_text(json.dumps({"rows": rows, "bags": args.bag,
-                                                "test_bags": args.test_bag}, indent=1) + "\n")
+    # A cell whose training diverged has no error to report: null, so the file stays
+    # strict JSON (NaN and Infinity are not JSON).
+    strict = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+               for k, v in r.items()} for r in rows]
+    (out / "study.json").write_text(json.dumps({"rows": strict, "bags": args.bag,
+                                                "test_bags": args.test_bag}, indent=1,
+                                               allow_nan=False) + "\n")
     with (out / "study.csv").open("w") as fh:
         keys = list(rows[0])
         fh.write(",".join(keys) + "\n")

@@ -156,6 +156,19 @@ def _check_parameter(name: str) -> str:
     return name
 
 
+def _check_numbers(args: argparse.Namespace) -> None:
+    """--wait, --timeout, --duration finite and >= 0, --count >= 1; else one line."""
+    from twomass_common.errors import ConfigError
+
+    for opt in ("wait", "timeout", "duration"):
+        v = getattr(args, opt, None)
+        if v is not None and not (math.isfinite(v) and 0 <= v <= 86400):
+            raise ConfigError(f"--{opt} {v}: expected seconds from 0 to 86400")
+    count = getattr(args, "count", None)
+    if count is not None and count < 1:
+        raise ConfigError(f"--count {count}: expected at least 1")
+
+
 def _why(exc: BaseException) -> str:
     """rclpy's reason for refusing a name, on one line and without the caret marker."""
     text = " ".join(str(exc).split())
@@ -165,6 +178,7 @@ def _why(exc: BaseException) -> str:
 # -- node / topic ---------------------------------------------------------------------
 
 def _node_list(args: argparse.Namespace) -> int:
+    _check_numbers(args)
     with _session(args.wait, settle=True) as (node, _ex):
         names = sorted(_fqn(n, ns) for n, ns in node.get_node_names_and_namespaces()
                        if not n.startswith(_HIDDEN_NODE_PREFIXES))
@@ -174,6 +188,7 @@ def _node_list(args: argparse.Namespace) -> int:
 
 
 def _topic_list(args: argparse.Namespace) -> int:
+    _check_numbers(args)
     with _session(args.wait, settle=True) as (node, _ex):
         found = sorted(node.get_topic_names_and_types())
         rows = [(t, ", ".join(types), node.count_publishers(t), node.count_subscribers(t))
@@ -200,6 +215,7 @@ def _echo(args: argparse.Namespace) -> int:
 
     from twomass_nodes.executor import spin_until
 
+    _check_numbers(args)
     args.topic = _check_topic(args.topic)
 
     with _session(args.wait) as (node, ex):
@@ -234,6 +250,7 @@ def _hz(args: argparse.Namespace) -> int:
 
     from twomass_nodes.executor import spin_until
 
+    _check_numbers(args)
     args.topic = _check_topic(args.topic)
 
     with _session(args.wait) as (node, ex):
@@ -261,6 +278,7 @@ def _hz(args: argparse.Namespace) -> int:
 def _param_list(args: argparse.Namespace) -> int:
     from twomass_nodes.paramclient import list_parameters
 
+    _check_numbers(args)
     args.node = _check_node(args.node)
     with _session(args.wait) as (node, ex):
         names = list_parameters(node, ex, args.node, args.timeout)
@@ -272,6 +290,7 @@ def _param_list(args: argparse.Namespace) -> int:
 def _param_get(args: argparse.Namespace) -> int:
     from twomass_nodes.paramclient import get_parameters, value_text
 
+    _check_numbers(args)
     args.node, args.name = _check_node(args.node), _check_parameter(args.name)
     with _session(args.wait) as (node, ex):
         value = get_parameters(node, ex, args.node, [args.name], args.timeout)[args.name]
@@ -283,6 +302,7 @@ def _param_get(args: argparse.Namespace) -> int:
 def _param_set(args: argparse.Namespace) -> int:
     from twomass_nodes.paramclient import set_parameter, value_text
 
+    _check_numbers(args)
     args.node, args.name = _check_node(args.node), _check_parameter(args.name)
     with _session(args.wait) as (node, ex):
         value = set_parameter(node, ex, args.node, args.name, args.value, args.timeout)
