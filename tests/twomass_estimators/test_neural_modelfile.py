@@ -57,7 +57,8 @@ def _broken(tmp_path: Path, edit: object) -> Path:
     (lambda d: d.update(connections=3), "connections = 3"),
     (lambda d: d["mask"]["W1"][0].__setitem__(0, 0), "masked"),
     (lambda d: d["normalisation"].update(y_scale=0.0), "scales must be > 0"),
-    (lambda d: d["weights"]["b1"].__setitem__(0, float("nan")), "NaN"),
+    (lambda d: d["weights"]["b1"].__setitem__(0, float("nan")),
+     r"weights\.b1\[0\] is not a finite number"),
     (lambda d: d.update(format="other"), "format"),
 ])
 def test_bad_files_are_one_line(tmp_path: Path, edit: object, match: str) -> None:
