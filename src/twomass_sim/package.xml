@@ -12,6 +12,7 @@
   <exec_depend>twomass_control</exec_depend>
   <exec_depend>twomass_estimators</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -19,6 +19,7 @@ setup(
         "twomass_control",
         "twomass_estimators",
         "numpy",
+        "matplotlib",
     ],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_sim"]),
                 ("share/twomass_sim", ["package.xml"])],

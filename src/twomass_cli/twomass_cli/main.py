@@ -26,6 +26,7 @@ COMMANDS = (
     "twomass_cli.cmd_train",
     "twomass_cli.cmd_evaluate",
     "twomass_cli.cmd_bench",
+    "twomass_cli.cmd_experiment",
 )
 
 

@@ -1,0 +1,94 @@
+"""``twomass experiment fig8|fig10``: the closed-loop experiments of the paper's Figs. 8, 10."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from twomass_sim.experiment import PlannedRun
+
+__all__ = ["register"]
+
+
+def _graph_runner(graph: str) -> Callable[[PlannedRun], str]:
+    """A run on the node graph in lockstep, recorded into the run's bag."""
+    from twomass_bringup.launcher import run_graph
+
+    def run(r: PlannedRun) -> str:
+        r.bag.parent.mkdir(parents=True, exist_ok=True)
+        # A shortened run is not the built-in scenario: a name that is not built in makes
+        # the launcher hand the nodes the resolved scenario as a file.
+        scenario = f"{r.scenario} (first {r.cfg.scenario.duration:g} s)" if r.shortened \
+            else r.scenario
+        res = run_graph(r.cfg, scenario=scenario, graph=graph, mode="lockstep",
+                        record=str(r.bag), say=lambda s: None)
+        if res.code != 0:
+            return f"{res.message} (node logs in {res.logs})"
+        return ""
+
+    return run
+
+
+def _run(args: argparse.Namespace) -> int:
+    from twomass_sim import experiment as ex
+
+    out = Path(args.out)
+    sources = ex.SOURCES if args.sources is None else tuple(
+        s.strip() for s in args.sources.split(",") if s.strip())
+    runs = ex.plan(args.figure, out, plant=args.plant, sources=sources,
+                   duration=args.duration)
+    ex.check_out(out)
+    runner = _graph_runner(args.graph) if args.graph else ex.run_offline
+    how = f"graph {args.graph}, lockstep" if args.graph else "offline"
+    metrics: dict[str, dict[str, float | None]] = {}
+    tables = {}
+    failed: list[str] = []
+    t0 = time.perf_counter()
+    for r in runs:
+        why = runner(r)
+        if why:
+            failed.append(f"run {r.key} stopped: {why}")
+        if not r.bag.exists():
+            continue
+        metrics[r.key], tables[r.key] = ex.metrics_of(r)
+        m = metrics[r.key]
+        eq = "" if m["eq12_w2"] is None else (f", eq. 12 w2 {m['eq12_w2']:.3f} %, ms "
+                                              f"{m['eq12_ms']:.3f} %")
+        print(f"{args.figure} {r.key}: ITAE {m['itae']:.5f}, torsion RMS "
+              f"{m['torsion_rms']:.5f} p.u.{eq}", flush=True)
+    ex.write_metrics(out, metrics)
+    ex.write_table(out, args.figure, metrics, plant=args.plant, graph=args.graph)
+    plots = ex.write_plots(out, args.figure, runs, tables)
+    print(f"{args.figure}: {len(metrics)} runs ({how}) in {time.perf_counter() - t0:.1f} s; "
+          f"{out / 'metrics.json'}, {out / 'table.md'}, "
+          f"{', '.join(p.name for p in plots)}; bags in {out / 'bags'}")
+    for line in failed:
+        print(f"twomass: error: {line}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add ``experiment``."""
+    p = sub.add_parser("experiment", help="the closed-loop experiments of the paper's "
+                       "Figs. 8 and 10: every feedback source, metrics, table and plots")
+    # Choices are checked by twomass_sim.experiment.plan: ``twomass --help`` stays quick.
+    p.add_argument("figure", metavar="fig8|fig10", help="fig8: scenario closed_loop, "
+                   "w0 = 40, xi = 0.7; fig10: scenarios rig_02 and rig_04, w0 = 45, xi = 1")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="new (or empty) folder for bags/, metrics.json, table.md and PNGs")
+    p.add_argument("--plant", default="rig", metavar="PRESET",
+                   help="plant preset: rig, clean or ideal (default: rig)")
+    p.add_argument("--sources", default=None, metavar="A,B",
+                   help="feedback sources to run: true, none or estimator names (default: "
+                   "true,none,nn_ff,nn_cf,nn_ff_opt,kalman,luenberger)")
+    p.add_argument("--graph", nargs="?", const="default", default=None, metavar="GRAPH",
+                   help="run through the ROS node graph in lockstep (graph description, "
+                   "default: default) instead of the offline simulator")
+    # For tests: cut every run short (s).
+    p.add_argument("--duration", type=float, default=None, help=argparse.SUPPRESS)
+    p.set_defaults(func=_run)
