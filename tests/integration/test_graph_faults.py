@@ -108,7 +108,7 @@ def test_bad_input_is_one_line_and_exit_2(ros_env: dict[str, str], tmp_path: Pat
     for args, words in (
             (["--estimators", "nosuch"], "unknown estimator 'nosuch'"),
             (["--graph", str(tmp_path / "missing.yaml")], "graph file"),
-            (["--rate", "-1"], "--rate -1.0: expected >= 0")):
+            (["--rate", "-1"], "--rate -1.0: expected a finite number >= 0")):
         res = run_cli("launch", "--scenario", "step", *args, env=ros_env, timeout=60)
         assert res.returncode == 2, res.stderr
         lines = res.stderr.strip().splitlines()

@@ -340,7 +340,7 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
     nodes = graphs.plan(spec, cfg, scenario=scen, mode=mode, rate=rate,
                         keep_running=keep_running, record=record, storage=storage)
     _one_per_role(nodes, spec.name)
-    run_id = uuid.uuid4().hex[:12]
+    run_id = "run_" + uuid.uuid4().hex[:12]  # never read as a number by the params file
     for node_spec in nodes:
         if node_spec.role == "recorder":
             # The recorder refuses the run record of any other run (two graphs, one domain).

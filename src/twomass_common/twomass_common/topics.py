@@ -12,9 +12,23 @@ from __future__ import annotations
 from typing import Final
 
 __all__ = [
-    "CLOCK", "COMMAND", "COMMAND_NAMES", "ESTIMATE_NAMES", "ESTIMATE_PREFIX", "JOINT_STATE",
-    "MEASUREMENT", "MEASUREMENT_NAMES", "REFERENCE", "REFERENCE_NAMES", "RUN_INFO", "STATE",
-    "STATE_NAMES", "STRING", "estimate_topic", "estimator_of",
+    "CLOCK",
+    "COMMAND",
+    "COMMAND_NAMES",
+    "ESTIMATE_NAMES",
+    "ESTIMATE_PREFIX",
+    "EVENTS",
+    "JOINT_STATE",
+    "MEASUREMENT",
+    "MEASUREMENT_NAMES",
+    "REFERENCE",
+    "REFERENCE_NAMES",
+    "RUN_INFO",
+    "STATE",
+    "STATE_NAMES",
+    "STRING",
+    "estimate_topic",
+    "estimator_of",
 ]
 
 JOINT_STATE: Final = "sensor_msgs/msg/JointState"
@@ -39,6 +53,8 @@ ESTIMATE_PREFIX: Final = "/twomass/estimate/"
 ESTIMATE_NAMES: Final = ("w2", "ms")
 # One std_msgs/String with the JSON record of what made the run.
 RUN_INFO: Final = "/twomass/run_info"
+# std_msgs/String, one JSON record per event of the run (a change of feedback source).
+EVENTS: Final = "/twomass/events"
 
 
 def estimate_topic(name: str) -> str:

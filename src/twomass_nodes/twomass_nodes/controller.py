@@ -4,30 +4,43 @@ Lockstep: for sample k it waits for reference(k), measurement(k) and the feedbac
 sample k (state(k) for ``feedback: true``, estimate(k) of the chosen estimator, nothing
 for ``none``), then publishes command(k) with header.frame_id = the feedback source.
 Real-time: every Ts it acts on the newest of each and stamps the command with the
-measurement it used. ``feedback`` and the design parameters (w0, xi, ...) may be set
-while running; the change takes effect at the next sample, the integrator is kept.
+measurement it used.
+
+``feedback`` may be set while running. The new source is subscribed first and the
+switch happens at the first sample for which both sources have delivered (make before
+break); the integrator absorbs the difference the new source makes, so me_ref does not
+jump (``twomass_control.transfer``). When the source in use stops delivering for
+``feedback_timeout``, the controller falls back to ``feedback_fallback`` the same way,
+and says so on /diagnostics and on the latched event topic /twomass/events. Design
+parameters (w0, xi, ...) may be set too; they take effect at the next sample.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import sys
+import time
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
+from std_msgs.msg import String
 
 from twomass_bags.codec import JointStateCodec
 from twomass_common import scenarios, topics
 from twomass_common.config import override
 from twomass_common.errors import ConfigError
 from twomass_control.controller import ControllerParams, SpeedController
+from twomass_control.transfer import bumpless_integrator
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
-from twomass_nodes.sample_node import SampleNode
+from twomass_nodes.qos import DIAGNOSTICS_QOS, EVENTS_QOS
+from twomass_nodes.sample_node import DIAGNOSTICS, SampleNode
 from twomass_nodes.wire import JointStateReader
 
 __all__ = ["ControllerNode", "main"]
@@ -35,6 +48,15 @@ __all__ = ["ControllerNode", "main"]
 FEEDBACK_BUILTIN = ("true", "none")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _NO_FEEDBACK = (0.0, 0.0)  # w2, ms passed on when nothing is fed back (k1 = k2 = 0)
+# feedback_timeout 0 picks these: in lockstep a wall-clock wait long enough for a busy
+# machine's hiccups, so a healthy run stays deterministic; in real time longer than the
+# worst scheduling gap seen on a loaded 2-core machine (~35 ms), short for a drive.
+LOCKSTEP_TIMEOUT = 2.0  # s of wall-clock time
+REALTIME_TIMEOUT_SAMPLES = 100
+
+
+def _topic_of(source: str) -> str:
+    return topics.STATE if source == "true" else topics.estimate_topic(source)
 
 
 class ControllerNode(SampleNode):
@@ -52,92 +74,181 @@ class ControllerNode(SampleNode):
         self.feedback: str = declare_value(
             self, "feedback", "true", "what feeds w2 and ms back: true (the plant's state), "
             "none (classical PI, k1 = k2 = 0) or an estimator name")
-        why = self._check_feedback_name(self.feedback)
-        if why:
-            raise ConfigError(f"parameter 'controller.{why}")
+        self.fallback: str = declare_value(
+            self, "feedback_fallback", "none", "source the controller falls back to when "
+            "the one in use stops delivering: true, none or an estimator name")
+        timeout = float(declare_value(
+            self, "feedback_timeout", 0.0, "how long the source in use may stay silent "
+            f"before the fallback (0: {LOCKSTEP_TIMEOUT:g} s of wall-clock time in "
+            f"lockstep, {REALTIME_TIMEOUT_SAMPLES} periods in real time)", unit="s", lo=0.0))
+        for name, value in (("feedback", self.feedback), ("feedback_fallback", self.fallback)):
+            why = self._check_source_name(name, value)
+            if why:
+                raise ConfigError(f"parameter 'controller.{why}")
+        self._set_timeout(timeout)
         self.add_on_set_parameters_callback(self._on_set)
-        self._pending_fb: str | None = None
         self.ctrl = SpeedController(self.params.cfg, feedbacks=self.feedback != "none")
-        # Load the JIT kernel now, not in the first real-time period.
+        # Load the kernel now, not in the first real-time period.
         SpeedController(self.params.cfg).step(0.0, 0.0, 0.0, 0.0)
 
         self._ref = JointStateReader(topics.REFERENCE_NAMES, topics.REFERENCE)
         self._meas = JointStateReader(("w1",), topics.MEASUREMENT)
         self._pub = self.sample_publisher(topics.COMMAND)
         self._codec = JointStateCodec(topics.COMMAND_NAMES, self.feedback)
+        self._events = self.create_publisher(String, topics.EVENTS, EVENTS_QOS)
+        self._fault_diag = self._diag or self.create_publisher(DiagnosticArray, DIAGNOSTICS,
+                                                               DIAGNOSTICS_QOS)
         self.raw_subscription(topics.REFERENCE, self._on_reference)
         self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
-        self._fb_sub: Subscription | None = None
-        self._fb = JointStateReader(("w2", "ms"))
         self.join = SampleJoin(self._step, Ts_ns=self.Ts_ns, realtime=self.realtime)
-        self._rt_fb: Values = _NO_FEEDBACK
         self.join.add("ref")
         self.join.add("w1")
-        self._subscribe_feedback()
+        # The source in use ("fb") and, while a switch is pending, the next one ("next").
+        self._subs: dict[str, Subscription] = {}
+        self._readers: dict[str, JointStateReader] = {}
+        self._next: str | None = None  # source being switched to
+        self._next_reason = ""
+        self._next_since = 0.0  # monotonic time the switch was asked for
+        self._last_fb: Values = _NO_FEEDBACK  # newest (w2, ms) used from the source in use
+        self._rt_t_first = 0  # real time: stamp of the first measurement [ns]
+        self._last_t = 0  # stamp of the last command [ns]
+        self._last_inputs: tuple[float, float] = (0.0, 0.0)  # w_ref, w1 of that command
+        self._fb_frame = ""  # frame_id of the source in use: a new one marks a new model
+        self._subscribe("fb", self.feedback)
         self.follow_sample_time()
 
     # -- parameters -------------------------------------------------------------------
 
     @staticmethod
-    def _check_feedback_name(value: object) -> str:
+    def _check_source_name(param: str, value: object) -> str:
         """A feedback source must be true, none, or an estimator name; returns why not."""
         if not isinstance(value, str) or not (value in FEEDBACK_BUILTIN or _NAME.match(value)):
-            return (f"feedback = {value!r}: expected true, none or an estimator name "
+            return (f"{param} = {value!r}: expected true, none or an estimator name "
                     "(letters, digits, _)")
         return ""
 
+    def _set_timeout(self, seconds: float) -> None:
+        if seconds > 0:
+            self.timeout = seconds
+        else:
+            self.timeout = REALTIME_TIMEOUT_SAMPLES * self.Ts if self.realtime \
+                else LOCKSTEP_TIMEOUT
+
+    def _running_estimators(self) -> list[str]:
+        return sorted(n for t, _ in self.get_topic_names_and_types()
+                      if (n := topics.estimator_of(t)) is not None
+                      and self.count_publishers(t) > 0)
+
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
-        """Accept a new feedback source only if it is valid and someone publishes it."""
+        """Accept a feedback source only if it is valid and someone publishes it."""
         for prm in params:
-            if prm.name != "feedback" or prm.value == self.feedback:
+            if prm.name == "feedback_timeout":
+                if isinstance(prm.value, (int, float)) and math.isfinite(prm.value) \
+                        and prm.value >= 0:
+                    self._set_timeout(float(prm.value))
                 continue
-            why = self._check_feedback_name(prm.value)
+            if prm.name not in ("feedback", "feedback_fallback"):
+                continue
+            why = self._check_source_name(prm.name, prm.value)
+            if prm.name == "feedback_fallback":
+                if why:
+                    return SetParametersResult(successful=False, reason=why)
+                self.fallback = str(prm.value)
+                continue
+            if prm.value == self.feedback:
+                if self._next is not None and self._next_reason == "asked for":
+                    self._unsubscribe("next")  # back to the source in use: nothing to do
+                    self._next = None
+                continue
             if not why and prm.value not in FEEDBACK_BUILTIN:
                 topic = topics.estimate_topic(prm.value)
                 if self.count_publishers(topic) == 0:
-                    running = sorted(n for t, _ in self.get_topic_names_and_types()
-                                     if (n := topics.estimator_of(t)) is not None)
                     why = (f"feedback = {prm.value!r}: no node publishes {topic} (running "
-                           f"estimators: {', '.join(running) or 'none'})")
+                           f"estimators: {', '.join(self._running_estimators()) or 'none'})")
             if why:
                 return SetParametersResult(successful=False, reason=why)
-            self._pending_fb = prm.value
+            self._request_switch(str(prm.value), "asked for")
         return SetParametersResult(successful=True)
 
-    def _subscribe_feedback(self) -> None:
-        """(Re)subscribe to the topic of the current feedback source."""
-        if self._fb_sub is not None:
-            self.destroy_subscription(self._fb_sub)
-            self._fb_sub = None
-        self.join.drop("fb")
-        if self.feedback == "none":
+    # -- sources ----------------------------------------------------------------------
+
+    def _subscribe(self, slot: str, source: str) -> None:
+        """Subscribe ``slot`` ("fb" or "next") to ``source``'s topic (none: nothing)."""
+        self._unsubscribe(slot)
+        if source == "none":
             return
-        self.join.add("fb")
-        topic = topics.STATE if self.feedback == "true" else topics.estimate_topic(
-            self.feedback)
-        reader = self._fb = JointStateReader(("w2", "ms"), topic)
+        reader = self._readers[slot] = JointStateReader(("w2", "ms"), _topic_of(source))
+        self.join.add(slot, required=slot == "fb" or not self.realtime)
 
         def on_feedback(raw: bytes) -> None:
-            self._on_feedback(raw, reader)
+            # Which slot the reader serves now: a pending source becomes the one in use.
+            if self._readers.get("fb") is reader:
+                t, v = reader.read(raw)
+                self._fb_frame_now = reader.frame_id
+                self.join.offer("fb", t, v)
+            elif self._readers.get("next") is reader:
+                t, v = reader.read(raw)
+                self.join.offer("next", t, v)
+            # else: queued for a source swapped away from, not this source's value
 
-        self._fb_sub = self.raw_subscription(topic, on_feedback)
+        self._subs[slot] = self.raw_subscription(reader.topic, on_feedback)
 
-    def _apply_changes(self) -> None:
-        """At a sample boundary: swap the feedback source, take new design parameters."""
-        new_cfg = self.params.take_change()
-        fb = self._pending_fb
-        if new_cfg is None and fb is None:
-            return
-        if fb is not None:
-            self._pending_fb = None
-            self.get_logger().info(f"feedback {self.feedback} -> {fb} from t = "
-                                   f"{(self.join.next_t or 0) / 1e9:.4f} s")
-            self.feedback = fb
-            self._codec = JointStateCodec(topics.COMMAND_NAMES, fb)
-            self._subscribe_feedback()
-        integ = self.ctrl.integ
-        self.ctrl = SpeedController(self.params.cfg, feedbacks=self.feedback != "none")
-        self.ctrl.integ = integ
+    def _unsubscribe(self, slot: str) -> None:
+        sub = self._subs.pop(slot, None)
+        if sub is not None:
+            self.destroy_subscription(sub)
+        self._readers.pop(slot, None)
+        self.join.drop(slot)
+
+    def _request_switch(self, source: str, reason: str) -> None:
+        """Begin a switch to ``source``: it takes effect at a sample both sources reached."""
+        if self._next is not None:
+            self._unsubscribe("next")
+        self._next, self._next_reason, self._next_since = source, reason, time.monotonic()
+        if source == "none":
+            return  # nothing to wait for
+        self._subscribe("next", source)
+
+    def _complete_switch(self, t: int, w_ref: float, w1: float, old_fb: Values,
+                         new_fb: Values) -> None:
+        """Make the pending source the one in use at sample ``t``, without a bump."""
+        assert self._next is not None
+        old, new = self.feedback, self._next
+        old_gains = self.ctrl.gains
+        ctrl = SpeedController(self.params.cfg, feedbacks=new != "none")
+        x_I = float(self.ctrl.integ[0])
+        ctrl.integ[0] = bumpless_integrator(x_I, w_ref, w1, old=old_gains, old_fb=old_fb,
+                                            new=ctrl.gains, new_fb=new_fb)
+        self.ctrl = ctrl
+        self.feedback = new
+        self._codec = JointStateCodec(topics.COMMAND_NAMES, new)
+        self._unsubscribe("fb")
+        if "next" in self._subs:
+            # The pending source's subscription becomes the one in use: nothing is lost.
+            self._subs["fb"] = self._subs.pop("next")
+            self._readers["fb"] = self._readers.pop("next")
+            self.join.rename("next", "fb")
+            self.join.require("fb", True)
+            self._fb_frame = self._readers["fb"].frame_id
+        self._next = None
+        self._event("feedback_switch" if self._next_reason == "asked for"
+                    else "feedback_fallback", t, old, new, self._next_reason)
+        if self.get_parameter("feedback").value != new:
+            self.set_parameters([Parameter("feedback", value=new)])
+
+    def _event(self, kind: str, t: int, old: str, new: str, reason: str) -> None:
+        """Log a change of source, publish it latched on /twomass/events and /diagnostics."""
+        self.get_logger().info(f"feedback {old} -> {new} at t = {t / 1e9:.4f} s ({reason})")
+        info = {"event": kind, "node": self.get_fully_qualified_name(), "t": t / 1e9,
+                "from": old, "to": new, "reason": reason}
+        self._events.publish(String(data=json.dumps(info, sort_keys=True)))
+        level = DiagnosticStatus.OK if kind == "feedback_switch" else DiagnosticStatus.WARN
+        status = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
+                                  hardware_id="twomass", message=f"feedback {old} -> {new}: "
+                                  f"{reason}", values=[KeyValue(key="feedback", value=new)])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._fault_diag.publish(msg)
 
     # -- inputs -----------------------------------------------------------------------
 
@@ -151,33 +262,100 @@ class ControllerNode(SampleNode):
             self.sample_time(t)
         self.join.offer("w1", t, v)
 
-    def _on_feedback(self, raw: bytes, reader: JointStateReader) -> None:
-        if reader is not self._fb:
-            return  # queued for the source swapped away from: not this source's value
-        t, v = reader.read(raw)
-        self.join.offer("fb", t, v)
-
     # -- stepping ---------------------------------------------------------------------
 
     def _step(self, t: int, v: dict[str, Values]) -> bool:
         """Compute and publish command(t); False (and the node ends) if it is not finite."""
         (w_ref,), (w1,) = v["ref"], v["w1"]
-        w2, ms = v.get("fb", _NO_FEEDBACK)
+        fb = v.get("fb", self._last_fb if self.feedback != "none" else _NO_FEEDBACK)
+        if self._next is not None and (self._next == "none" or "next" in v):
+            self._complete_switch(t, w_ref, w1, fb, v.get("next", _NO_FEEDBACK))
+            fb = v.get("next", _NO_FEEDBACK)
+        elif self._fb_frame_now != self._fb_frame and self.feedback != "none":
+            # The same source with another model (a reload): absorb its step too.
+            self.ctrl.integ[0] = bumpless_integrator(
+                float(self.ctrl.integ[0]), w_ref, w1, old=self.ctrl.gains,
+                old_fb=self._last_fb, new=self.ctrl.gains, new_fb=fb)
+            self._fb_frame = self._fb_frame_now
+        w2, ms = fb
         me_ref = self.ctrl.step(w_ref, w1, w2, ms)
         if not math.isfinite(me_ref):
             self.finish(1, f"controller output is not finite at t = {t / 1e9:.4f} s "
                         f"(w_ref {w_ref}, w1 {w1}, w2 {w2}, ms {ms})")
             return False
         self._pub.publish(self._codec.encode_one(t, (me_ref, w2, ms)))  # type: ignore[arg-type]
+        if self.feedback != "none":
+            self._last_fb = fb
+        self._last_t, self._last_inputs = t, (w_ref, w1)
         return True
 
+    _fb_frame_now = ""
+
+    def _apply_changes(self) -> None:
+        """At a sample boundary: take new design parameters, keeping the integrator."""
+        new_cfg = self.params.take_change()
+        if new_cfg is None:
+            return
+        integ = float(self.ctrl.integ[0])
+        self.ctrl = SpeedController(self.params.cfg, feedbacks=self.feedback != "none")
+        self.ctrl.integ[0] = integ
+
+    def _watch_sources(self) -> None:
+        """Fall back when the source in use is silent; give up a switch to a silent one."""
+        now = time.monotonic()
+        if self._next is not None and self._next != "none" \
+                and now - self._next_since > self.timeout:
+            missing = self.join.missing() if not self.realtime else ["next"]
+            if "next" in missing and "fb" not in missing:
+                name = self._next
+                self._unsubscribe("next")
+                self._next = None
+                self._event("switch_refused", self._last_t, self.feedback, name,
+                            f"{name} delivered nothing within {self.timeout:g} s")
+                self.set_parameters([Parameter("feedback", value=self.feedback)])
+                return
+        if self.feedback == "none" or (self._next is not None and self._next_reason !=
+                                       "asked for"):
+            return
+        if self.realtime:
+            # Silent means the plant's samples move on without the source's: sample time,
+            # so the end of the run (no samples at all) is no fault of the source.
+            meas, fb = self.join.newest("w1"), self.join.newest("fb")
+            silent = meas is not None and self._rt_t0 is not None and (
+                meas[0] - (fb[0] if fb is not None else self._rt_t_first)) > \
+                self.timeout * 1e9
+        else:
+            since = self.join.waiting_since
+            silent = since is not None and now - since > self.timeout \
+                and self.join.missing() == ["fb"]
+        if silent:
+            target = self.fallback
+            if target not in FEEDBACK_BUILTIN and \
+                    self.count_publishers(topics.estimate_topic(target)) == 0:
+                target = "none"
+            if target == self.feedback:
+                target = "none"
+            reason = (f"{self.feedback} delivered nothing for {self.timeout:g} s; "
+                      f"fallback {target}")
+            if self._next is not None:
+                self._unsubscribe("next")
+            self._request_switch(target, reason)
+            if not self.realtime:
+                # The silent source is no longer waited for; the fallback's value of this
+                # sample (or none's) completes it.
+                self.join.require("fb", False)
+                self.join.try_step()
+
     def poll(self) -> None:
-        """Apply parameter changes between callbacks (the first sample not yet commanded)."""
+        """Apply parameter changes and watch the sources between callbacks."""
         self._apply_changes()
+        self._watch_sources()
         if not self.realtime:
             self.join.try_step()
         elif self._rt_t0 is None and self.join.newest("w1") is not None:
             self.start_realtime()
+            first = self.join.newest("w1")
+            self._rt_t_first = first[0] if first is not None else 0
 
     def on_tick(self) -> None:
         """Real-time period: act on the newest reference, measurement and feedback."""
@@ -185,13 +363,14 @@ class ControllerNode(SampleNode):
         meas = j.newest("w1")
         if meas is None:
             return
-        ref, fb = j.newest("ref"), j.newest("fb")
+        ref = j.newest("ref")
+        values: dict[str, Values] = {"ref": ref[1] if ref else (0.0,), "w1": meas[1]}
+        fb = j.newest("fb")
         if fb is not None:
-            self._rt_fb = fb[1]
-        values = {"ref": ref[1] if ref else (0.0,), "w1": meas[1]}
-        if self.feedback != "none":
-            # Until a new source delivers, its predecessor's newest value holds.
-            values["fb"] = self._rt_fb
+            values["fb"] = fb[1]
+        nxt = j.newest("next")
+        if nxt is not None:
+            values["next"] = nxt[1]
         self._step(meas[0], values)
 
 

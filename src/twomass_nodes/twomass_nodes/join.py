@@ -11,7 +11,9 @@ The join keeps no ROS objects: the node offers it what its subscriptions receive
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
+from typing import TypeVar
 
 __all__ = ["SampleJoin", "Step", "Values"]
 
@@ -19,6 +21,16 @@ Values = tuple[float, ...]
 # step(t [ns], {input: values}) -> True once sample t is done, False to stop here
 # (the node finished, or it holds the sample itself).
 Step = Callable[[int, dict[str, Values]], bool]
+
+
+K = TypeVar("K")
+V = TypeVar("V")
+
+
+def _move(d: dict[K, V], old: K, new: K) -> None:
+    d.pop(new, None)
+    if old in d:
+        d[new] = d.pop(old)
 
 
 class SampleJoin:
@@ -35,6 +47,8 @@ class SampleJoin:
         self._buf: dict[str, dict[int, Values]] = {}
         self._required: dict[str, bool] = {}
         self._newest: dict[str, tuple[int, Values]] = {}
+        # monotonic time the first input of sample next_t arrived (None: none yet)
+        self.waiting_since: float | None = None
 
     def add(self, name: str, *, required: bool = True) -> None:
         """Expect input ``name``; an optional one is passed to ``step`` when it is there."""
@@ -48,6 +62,12 @@ class SampleJoin:
         self._required.pop(name, None)
         self._newest.pop(name, None)
 
+    def rename(self, old: str, new: str) -> None:
+        """Input ``old`` becomes ``new``, with what was gathered of it (``new`` replaced)."""
+        _move(self._buf, old, new)
+        _move(self._required, old, new)
+        _move(self._newest, old, new)
+
     def offer(self, name: str, t: int, values: Values) -> None:
         """A value of input ``name`` stamped ``t`` [ns] arrived."""
         if self.realtime:
@@ -60,6 +80,8 @@ class SampleJoin:
             self.next_t = t
         if t >= self.next_t:
             buf[t] = values
+            if t == self.next_t and self.waiting_since is None:
+                self.waiting_since = time.monotonic()
             self.try_step()
 
     def newest(self, name: str) -> tuple[int, Values] | None:
@@ -69,6 +91,16 @@ class SampleJoin:
     def has(self, name: str, t: int) -> bool:
         """Lockstep: whether the value of ``name`` for sample ``t`` is here."""
         return t in self._buf.get(name, {})
+
+    def missing(self) -> list[str]:
+        """Lockstep: the required inputs of sample ``next_t`` that are not here yet."""
+        t = self.next_t
+        return [n for n, req in self._required.items() if req and t not in self._buf[n]]
+
+    def require(self, name: str, required: bool) -> None:
+        """Make an expected input required (or optional) from the next step on."""
+        if name in self._required:
+            self._required[name] = required
 
     def try_step(self) -> None:
         """Lockstep: step every sample whose required inputs are all here, in order."""
@@ -81,6 +113,9 @@ class SampleJoin:
             if not self._step(t, values):
                 return
             self.next_t = t + self.Ts_ns
+            self.waiting_since = None
             for b in bufs.values():
                 for old in [s for s in b if s < self.next_t]:
                     del b[old]
+                if self.next_t in b and self.waiting_since is None:
+                    self.waiting_since = time.monotonic()

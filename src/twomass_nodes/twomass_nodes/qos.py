@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["CLOCK_QOS", "DIAGNOSTICS_QOS", "LATCHED_QOS", "SAMPLE_DEPTH", "SAMPLE_QOS"]
+__all__ = ["CLOCK_QOS", "DIAGNOSTICS_QOS", "EVENTS_QOS", "LATCHED_QOS", "SAMPLE_DEPTH",
+           "SAMPLE_QOS"]
 
 # With KEEP_LAST a reliable writer drops what a slow reader has not acknowledged once
 # the depth is exceeded: one second at 1 kHz covers a recorder flushing its bag. The
@@ -29,3 +30,8 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
+
+# /twomass/events: few messages, every one of which a late reader (a recorder) must get.
+EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
