@@ -43,6 +43,7 @@ THIRD_PARTY: dict[str, tuple[str, str | None]] = {
     "rosbags": ("python3-rosbags-pip", "rosbags"),
     "mcap": ("python3-mcap-pip", "mcap"),
     "zstandard": ("python3-zstandard", "zstandard"),
+    "lz4": ("python3-lz4", "lz4"),
     **{name: (name, None) for name in (
         "rclpy", "std_msgs", "sensor_msgs", "diagnostic_msgs", "rosgraph_msgs",
         "rcl_interfaces", "std_srvs", "lifecycle_msgs", "builtin_interfaces")},
@@ -283,6 +284,18 @@ def test_layer_order(pkg: str) -> None:
     upward = [f"{n} at {where(imps[0])}" for n, imps in sorted(first.items())
               if LAYERS.index(n) > rank]
     assert not upward, f"{pkg} imports packages above it: " + ", ".join(upward)
+
+
+@pytest.mark.parametrize("pkg", LAYERS)
+def test_find_packages_finds_every_module(pkg: str) -> None:
+    """Every module lies in a package that setup.py's find_packages installs."""
+    from setuptools import find_packages
+
+    found = set(find_packages(where=str(SRC / pkg), include=[pkg, f"{pkg}.*"]))
+    left_out = sorted(str(f.relative_to(REPO)) for f in package_files(pkg)
+                      if ".".join(f.parent.relative_to(SRC / pkg).parts) not in found)
+    assert not left_out, (f"{pkg}: modules outside any package find_packages finds (a "
+                          f"folder without __init__.py is not installed): {left_out}")
 
 
 def import_graph() -> dict[str, set[str]]:

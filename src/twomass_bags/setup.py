@@ -18,6 +18,8 @@ setup(
         "PyYAML",
         "rosbags",
         "mcap",
+        "zstandard",
+        "lz4",
     ],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_bags"]),
                 ("share/twomass_bags", ["package.xml"])],

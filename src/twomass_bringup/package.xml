@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
   <exec_depend>twomass_common</exec_depend>
   <exec_depend>twomass_bags</exec_depend>
+  <exec_depend>twomass_plant</exec_depend>
+  <exec_depend>twomass_control</exec_depend>
   <exec_depend>twomass_estimators</exec_depend>
   <exec_depend>twomass_sim</exec_depend>
   <exec_depend>twomass_nodes</exec_depend>

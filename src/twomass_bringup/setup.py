@@ -11,10 +11,12 @@ setup(
     version="0.2.0",
     description=("Graph files, the launcher that starts them, bag replay through estimator nodes"),
     packages=find_packages(include=["twomass_bringup", "twomass_bringup.*"]),
-    package_data={"": ["*.json", "*.yaml", "*.c", "py.typed"]},
+    package_data={"": ["*.json", "*.yaml", "*.c", "py.typed", "graphs/*.yaml"]},
     install_requires=[
         "twomass_common",
         "twomass_bags",
+        "twomass_plant",
+        "twomass_control",
         "twomass_estimators",
         "twomass_sim",
         "twomass_nodes",

@@ -11,7 +11,7 @@ setup(
     version="0.2.0",
     description=("Neural, Kalman and Luenberger estimators of load speed and shaft torque"),
     packages=find_packages(include=["twomass_estimators", "twomass_estimators.*"]),
-    package_data={"": ["*.json", "*.yaml", "*.c", "py.typed"]},
+    package_data={"": ["*.json", "*.yaml", "*.c", "py.typed", "models/**/*.json"]},
     install_requires=[
         "twomass_common",
         "twomass_bags",

@@ -1,0 +1,1 @@
+"""ROS-free rosbag2 I/O: reader, writers, codec, repair, info, export."""

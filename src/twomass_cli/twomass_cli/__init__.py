@@ -1,0 +1,1 @@
+"""The twomass command line: ``main`` and one ``cmd_*`` module per subcommand."""

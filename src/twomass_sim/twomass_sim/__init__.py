@@ -1,0 +1,1 @@
+"""The ROS-free closed loop: simulate into a bag, remake the shipped models."""
