@@ -393,3 +393,25 @@ def test_fuzz_repair_recovers_every_intact_chunk(tmp_path: Path) -> None:
         assert len(got) + lost == len(original) or not rep.lost, name
         assert not inspect(bag).problems, name
         assert (tmp_path / f"{bag.name}.damaged").is_dir(), name
+
+
+def test_replay_reader_reads_past_a_corrupt_chunk(tmp_path: Path) -> None:
+    """The reader behind ``bag replay`` yields every intact message and cuts at the gap."""
+    from twomass_bags.bagio import open_tolerant
+
+    bag = tmp_path / "run"
+    _run_bag(bag)
+    original = _messages(bag)
+    off, length, lost = _chunks(_mcap(bag))[1]
+    _zero(_mcap(bag), off + length // 2, 4096)
+    reader = open_tolerant(bag)
+    assert reader.damage and "corrupt chunk" in reader.damage[0]
+    got = {(c.topic, t, bytes(d)) for c, t, d in reader.messages()}
+    assert got <= original and len(got) == len(original) - len(lost)
+    parts = reader.stretches()
+    assert len(parts) == 2
+    meas = [c for c in reader.connections if c.topic == topics.MEASUREMENT]
+    first = [t for _c, t, _d in parts[0].messages(meas)]
+    second = [t for _c, t, _d in parts[1].messages(meas)]
+    assert first[-1] == 999_000_000 and second[0] == 2_000_000_000
+    assert len(first) + len(second) == N - 1000
