@@ -1,0 +1,55 @@
+"""With the example installed (a temporary --target), ``twomass`` runs it by name."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from twomass_reduced_observer.register import reduced_observer
+
+from twomass_bags.bagio import read_run, sample_table
+from twomass_estimators.base import run_open_loop
+
+BIN = Path(sys.executable).parent
+
+
+def twomass(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    """Run ``twomass ARGS...``; a failure shows its output."""
+    proc = subprocess.run([str(BIN / "twomass"), *args], capture_output=True, text=True,
+                          env=env, timeout=300, check=False)
+    assert proc.returncode == 0, f"twomass {' '.join(args)}:\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def test_simulate_records_the_plugins_estimate(installed: dict[str, str],
+                                               tmp_path: Path) -> None:
+    """``--estimators reduced_observer``: its topic is in the bag and equals offline replay."""
+    bag = tmp_path / "run"
+    twomass("simulate", "--scenario", "step", "--plant", "rig", "--estimators",
+            "reduced_observer", "--out", str(bag), env=installed)
+    run = read_run(bag)
+    assert run.estimators == ["reduced_observer"]
+    cols = sample_table(run)
+    w2_hat, ms_hat = run_open_loop(reduced_observer(preset="rig"), cols["w1_meas"],
+                                   cols["me_meas"])
+    assert np.array_equal(cols["reduced_observer.w2"], w2_hat)
+    assert np.array_equal(cols["reduced_observer.ms"], ms_hat)
+
+
+def test_feedback_keeps_the_closed_loop_stable(installed: dict[str, str],
+                                               tmp_path: Path) -> None:
+    """``--feedback reduced_observer`` on ``closed_loop`` (rig): w2 settles on w_ref, ms calm."""
+    bag = tmp_path / "fb"
+    twomass("simulate", "--scenario", "closed_loop", "--plant", "rig", "--feedback",
+            "reduced_observer", "--out", str(bag), env=installed)
+    cols = sample_table(read_run(bag))
+    t = cols["t"]
+    assert t.size == 4000 and set(cols["feedback"]) == {"reduced_observer"}
+    assert np.all(np.isfinite(cols["w2"])) and np.all(np.isfinite(cols["ms"]))
+    # The last 0.5 s hold w_ref = -0.5 with no load: a stable loop has settled there.
+    tail = t >= 3.5
+    assert np.max(np.abs(cols["w2"][tail] - cols["w_ref"][tail])) < 0.01
+    assert np.std(cols["ms"][tail]) < 0.01
+    assert np.max(np.abs(cols["ms"])) < 1.0
