@@ -48,7 +48,8 @@ _NODE_PARAMS: dict[str, tuple[str, ...]] = {
     "twomass-reference": ("mode", "scenario", "Ts"),
     "twomass-controller": ("mode", "scenario", "feedback", "feedback_fallback",
                            "feedback_timeout"),
-    "twomass-estimator": ("mode", "estimator", "model", "preset", "Ts"),
+    "twomass-estimator": ("mode", "estimator", "model", "preset", "Ts", "autostart",
+                          "follow_run"),
     "twomass-recorder": ("output", "topics", "storage", "compress", "flush_period",
                          "discovery_period", "run_id"),
 }
