@@ -33,7 +33,12 @@ ROLES = ("plant", "reference", "controller", "estimator", "recorder", "other")
 MODES = ("lockstep", "realtime")
 _NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _NODE_KEYS = {"executable", "role", "parameters", "remap", "namespace", "args", "process",
-              "feedback_process"}
+              "feedback_process", "required", "respawn"}
+# Roles whose death ends the run unless the graph file says otherwise: without them
+# there is no loop (an estimator that dies only costs its estimates: the controller
+# falls back). A respawned node is started again, up to this many times.
+REQUIRED_ROLES = ("plant", "reference", "controller", "recorder")
+MAX_RESPAWNS = 3
 # Console scripts whose nodes ``twomass-nodes`` can host in a shared process
 # (twomass_nodes.host.HOSTABLE; not imported here: that pulls in rclpy).
 HOSTABLE = ("twomass-plant", "twomass-reference", "twomass-controller", "twomass-estimator")
@@ -51,7 +56,7 @@ _NODE_PARAMS: dict[str, tuple[str, ...]] = {
     "twomass-estimator": ("mode", "estimator", "model", "preset", "Ts", "autostart",
                           "follow_run"),
     "twomass-recorder": ("output", "topics", "storage", "compress", "flush_period",
-                         "discovery_period", "run_id"),
+                         "discovery_period", "run_id", "topic_prefixes"),
 }
 
 
@@ -68,6 +73,8 @@ class NodeSpec:
     args: tuple[str, ...] = ()
     process: str = ""  # shared process (twomass-nodes) of this name; "": its own process
     feedback_process: str = ""  # estimator role: the process of the fed-back estimator
+    required: bool = False  # its death ends the run
+    respawn: bool = False  # started again when it dies (not in a shared process)
 
 
 @dataclass(frozen=True)
@@ -94,6 +101,8 @@ class NodeLaunch:
     publishes: list[str]
     subscribes: list[str]
     process: str = ""  # name of the shared process it runs in; "": its own process
+    required: bool = True
+    respawn: bool = False
 
     @property
     def fqn(self) -> str:
@@ -206,12 +215,20 @@ def load_graph(name_or_path: str) -> GraphSpec:
                                   f"{', '.join(HOSTABLE)} (got {exe!r})")
             if args:
                 raise ConfigError(f"{w}: a node in a shared process takes no 'args'")
+        flags = {}
+        for key, default in (("required", role in REQUIRED_ROLES), ("respawn", False)):
+            value = body.get(key, default)
+            if not isinstance(value, bool):
+                raise ConfigError(f"{w}: {key!r} must be true or false (got {value!r})")
+            flags[key] = value
+        if flags["respawn"] and process:
+            raise ConfigError(f"{w}: 'respawn' is for a node in its own process")
         nodes.append(NodeSpec(str(name), exe, role, _str_map(body.get("parameters"),
                                                              f"{w}: parameters"),
                               {str(k): str(v) for k, v in _str_map(body.get("remap"),
                                                                    f"{w}: remap").items()},
                               str(body.get("namespace", "")), tuple(str(a) for a in args),
-                              process, fb_process))
+                              process, fb_process, flags["required"], flags["respawn"]))
     roles = [n.role for n in nodes]
     for need in ("plant", "controller"):
         if need not in roles:
@@ -263,7 +280,7 @@ def recorded_topics(cfg: RunConfig, mode: str) -> list[str]:
     bag time), and each extra delivery per sample costs the graph speed.
     """
     out = [topics.RUN_INFO, topics.REFERENCE, topics.MEASUREMENT, topics.STATE,
-           topics.COMMAND, *(topics.estimate_topic(e) for e in cfg.estimators)]
+           topics.COMMAND, topics.EVENTS, *(topics.estimate_topic(e) for e in cfg.estimators)]
     if mode == "realtime":
         out.append("/diagnostics")
     return out
@@ -294,7 +311,8 @@ def _role_params(role: str, cfg: RunConfig, *, scenario: str, mode: str, rate: f
                 "preset": cfg.preset, "Ts": Ts, "mode": mode, **sim_time}
     if role == "recorder":
         return {"output": str(Path(record).resolve()) if record else "",
-                "topics": recorded_topics(cfg, mode), "storage": storage, **sim_time}
+                "topics": recorded_topics(cfg, mode), "storage": storage,
+                "topic_prefixes": [topics.ESTIMATE_PREFIX], **sim_time}
     return dict(sim_time)
 
 
@@ -360,7 +378,7 @@ def plan(graph: GraphSpec, cfg: RunConfig, *, scenario: str, mode: str = "lockst
                        and spec.feedback_process else spec.process)
             out.append(NodeLaunch(name, spec.namespace or graph.namespace, spec.role,
                                   spec.executable, params, dict(spec.remap), spec.args,
-                                  pubs, subs, process))
+                                  pubs, subs, process, spec.required, spec.respawn))
     names = [n.fqn for n in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

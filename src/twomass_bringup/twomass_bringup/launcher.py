@@ -84,6 +84,13 @@ class _Proc:
     popen: subprocess.Popen[bytes]
     log: Path
     members: list[NodeLaunch] = field(default_factory=list)  # a shared process: its nodes
+    argv: list[str] = field(default_factory=list)
+    respawns: int = 0
+
+    @property
+    def required(self) -> bool:
+        """Whether its death ends the run (a shared process: if any of its nodes is)."""
+        return any(m.required for m in self.members or [self.spec])
 
     @property
     def fqns(self) -> list[str]:
@@ -137,6 +144,7 @@ class _Graph:
         self.executor: Any = None
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.started = time.time_ns() // 1000  # us: orders launchers that start together
+        self.gone: list[_Proc] = []  # processes not required that died during the run
 
     # -- processes --------------------------------------------------------------------
 
@@ -182,9 +190,17 @@ class _Graph:
             raise ConfigError(f"{what}: cannot start {argv[0]!r} ({exc.strerror})") from None
         finally:
             fh.close()
-        proc = _Proc(spec, popen, log, members)
+        proc = _Proc(spec, popen, log, members, list(argv))
         self.procs.append(proc)
         return proc
+
+    def respawn(self, p: _Proc) -> _Proc:
+        """Start a dead process again with the same command line (its log continues)."""
+        self.procs.remove(p)
+        new = self._popen(p.argv, p.log.with_suffix(f".{p.respawns + 1}.log"), p.spec,
+                          p.members, p.label)
+        new.respawns = p.respawns + 1
+        return new
 
     def dead(self, allow: str = "") -> _Proc | None:
         """The first process that has exited (other than the one named ``allow``)."""
@@ -192,6 +208,10 @@ class _Graph:
             if allow not in p.fqns and p.popen.poll() is not None:
                 return p
         return None
+
+    def lost(self) -> list[_Proc]:
+        """Processes not required by the run that have exited."""
+        return [p for p in self.procs if not p.required and p.popen.poll() is not None]
 
     def proc(self, role: str) -> _Proc:
         """The (first) process of a role."""
@@ -327,7 +347,8 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
         raise ConfigError(f"ROS_DOMAIN_ID={dom!r}: expected an integer from 0 to 232")
     spec = graphs.load_graph(graph)
     if record is not None and Path(record).exists():
-        raise ConfigError(f"output bag '{record}' already exists (expected a new folder)")
+        raise ConfigError(f"output bag '{record}' already exists (expected a new folder: "
+                          "choose another --record or delete that bag)")
     from twomass_estimators import registry
 
     known = registry.available()
@@ -388,6 +409,16 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
         t_start = time.perf_counter()
         # 4. watch
         while True:
+            for p in g.lost():
+                what = f"{p.label} died ({_exit_text(p.popen.returncode or 0)}) at " \
+                       f"{time.perf_counter() - t_start:.2f} s"
+                if p.spec.respawn and p.respawns < graphs.MAX_RESPAWNS:
+                    new = g.respawn(p)
+                    out(f"{what}; started it again (pid {new.popen.pid})")
+                else:
+                    g.procs.remove(p)
+                    g.gone.append(p)
+                    out(f"{what}; the run goes on without it")
             d = g.dead()
             if d is not None:
                 if plant_fqn in d.fqns and d.popen.returncode == 0:

@@ -11,9 +11,10 @@ drives it; ``twomass estimator ...`` is one):
 - configure builds the estimator from ``estimator``, ``model`` and its parameters, and
   refuses with the reason in the log and in ``~/describe``; it warms the new estimator
   on the last measurements the node kept, so it joins the run where the run is;
-- activate creates the estimate publisher (the topic appears: the controller accepts
-  the source only now), deactivate removes it; the estimator keeps stepping while
-  inactive, so re-activation is warm;
+- activate publishes, deactivate stops publishing; the estimator keeps stepping while
+  inactive, so re-activation is warm. The publisher itself lives as long as the node:
+  DDS readers did not take the samples of a publisher created anew on the same topic
+  (measured here), and a controller fed by it must go on hearing it after a reload;
 - cleanup drops the estimator, shutdown ends the process.
 
 ``autostart`` (default true) configures and activates at start-up, which is what a
@@ -99,7 +100,8 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self.generation = 0  # configurations so far; 1 is the first
         self.samples = 0  # estimates published
         self.last_error = ""
-        self._pub: Publisher | None = None
+        self._publisher: Publisher | None = None  # created at the first activate
+        self._pub: Publisher | None = None  # the publisher while active, else None
         self._codec = JointStateCodec(topics.ESTIMATE_NAMES)
         self._history: deque[tuple[int, float, float]] = deque(maxlen=HISTORY)
         self._latest: tuple[int, float, float] | None = None  # (t, w2, ms) not published
@@ -109,7 +111,8 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self.join = SampleJoin(self._step, Ts_ns=self.Ts_ns, realtime=self.realtime,
                                first_t=None)
         self.join.add("meas")
-        self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
+        self.raw_subscription(topics.MEASUREMENT, self._on_measurement,
+                              history=not self.follow_run)
         self.create_service(Trigger, "~/describe", self._describe)
         self.follow_sample_time()
         self._run_seen = False
@@ -165,16 +168,16 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Publish from now on; an estimate the run waits for goes out at once."""
-        self._pub = self.sample_publisher(self.topic)
+        if self._publisher is None:
+            self._publisher = self.sample_publisher(self.topic)
+        self._pub = self._publisher
         if self._latest is not None:
             self._publish(*self._latest)
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Stop publishing (the topic goes away); the estimator keeps stepping."""
-        if self._pub is not None:
-            self.destroy_publisher(self._pub)
-            self._pub = None
+        """Stop publishing; the estimator keeps stepping."""
+        self._pub = None
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -185,9 +188,7 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         """End the node's loop with exit code 0."""
-        if self._pub is not None:
-            self.destroy_publisher(self._pub)
-            self._pub = None
+        self._pub = None
         self.est = None
         self.request_stop()
         return TransitionCallbackReturn.SUCCESS

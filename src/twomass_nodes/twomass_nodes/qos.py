@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["CLOCK_QOS", "DIAGNOSTICS_QOS", "EVENTS_QOS", "LATCHED_QOS", "SAMPLE_DEPTH",
+__all__ = ["CLOCK_QOS", "DIAGNOSTICS_QOS", "EVENTS_QOS", "LATCHED_QOS", "LIVE_QOS", "SAMPLE_DEPTH",
            "SAMPLE_QOS"]
 
 # With KEEP_LAST a reliable writer drops what a slow reader has not acknowledged once
@@ -17,6 +17,11 @@ SAMPLE_DEPTH = 1000
 SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# A reader that joins a running graph: reliable from its first sample on, no history.
+LIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 # /clock: the lockstep plant owns time; rclpy's own time source subscribes to it with
 # its default (reliable, volatile) profile, which this one is compatible with.

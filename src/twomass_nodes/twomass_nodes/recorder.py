@@ -102,6 +102,10 @@ class RecorderNode(Node):
                                     lo=1e-3, hi=3600.0))
         discovery = float(declare_value(self, "discovery_period", 0.5, "seconds between two "
                                         "looks for new topics", unit="s", lo=1e-3, hi=3600.0))
+        # Topics that appear while the run goes on (an estimator started into it), as
+        # ``ros2 bag record -a`` picks them up.
+        self.prefixes = tuple(str(t) for t in self.declare_parameter(
+            "topic_prefixes", [""]).value or [] if t)
         # Set by the launcher: the run record of any other run is refused.
         self.run_id = str(self.declare_parameter("run_id", "").value)
         self.failure = ""
@@ -168,7 +172,8 @@ class RecorderNode(Node):
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs:
                 continue
-            if self.wanted and topic not in self.wanted:
+            if self.wanted and topic not in self.wanted \
+                    and not topic.startswith(self.prefixes or ("\0",)):
                 continue
             if not self.wanted and topic in _SKIPPED:
                 continue

@@ -26,7 +26,7 @@ from sensor_msgs.msg import JointState
 
 from twomass_nodes.executor import IDLE_TIMEOUT
 from twomass_nodes.params import declare_value
-from twomass_nodes.qos import DIAGNOSTICS_QOS, SAMPLE_QOS
+from twomass_nodes.qos import DIAGNOSTICS_QOS, LIVE_QOS, SAMPLE_QOS
 from twomass_nodes.timing import PeriodMonitor, PeriodSummary
 
 __all__ = ["DIAGNOSTICS", "MODES", "SampleNode", "spin_together", "summary_values"]
@@ -105,9 +105,15 @@ class SampleNode(Node):
         return self.create_publisher(JointState, topic, SAMPLE_QOS)
 
     def raw_subscription(self, topic: str, callback: Callable[[bytes], None],
-                         msg_type: Any = JointState) -> Subscription:
-        """Subscription of a sample topic that hands the callback the CDR bytes."""
-        return self.create_subscription(msg_type, topic, callback, SAMPLE_QOS, raw=True)
+                         msg_type: Any = JointState, *, history: bool = True) -> Subscription:
+        """Subscription of a sample topic that hands the callback the CDR bytes.
+
+        ``history=False``: only samples published from now on (a node joining a running
+        graph: the history a writer hands a late reader may have gaps where its
+        keep-last window moved on during the hand-over).
+        """
+        qos = SAMPLE_QOS if history else LIVE_QOS
+        return self.create_subscription(msg_type, topic, callback, qos, raw=True)
 
     # -- stepping ---------------------------------------------------------------------
 

@@ -1,0 +1,278 @@
+"""Managing the estimators of a running graph: what ``twomass estimator`` and ``use`` do.
+
+Everything goes through standard interfaces, so any ROS tool could do the same: the
+lifecycle services of the estimator nodes, their ``~/describe`` service (JSON in a
+std_srvs/Trigger answer), the controller's ``feedback`` parameter, and the latched
+/twomass/run_info record for the settings of the run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from twomass_common import topics
+from twomass_common.errors import ConfigError
+from twomass_nodes.paramclient import _wait, get_parameters, set_parameter
+from twomass_nodes.qos import LATCHED_QOS
+
+__all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "find",
+           "node_name_of", "run_info", "start_process", "use", "wait_for_estimate"]
+
+SERVICE_WAIT = 5.0  # s for a node's services to appear and answer
+
+
+@dataclass
+class EstimatorInfo:
+    """One estimator of the running graph, as ``twomass estimator list`` shows it."""
+
+    node: str  # fully qualified node name; "" for a publisher that is not ours
+    name: str
+    implementation: str
+    state: str
+    model: str
+    samples: int | None
+    fed_back: bool
+    last_error: str = ""
+
+    def as_json(self) -> dict[str, Any]:
+        """The JSON record of ``twomass estimator list --json``."""
+        return {"name": self.name, "node": self.node, "implementation": self.implementation,
+                "state": self.state, "model": self.model, "samples": self.samples,
+                "fed_back": self.fed_back}
+
+
+def node_name_of(name: str) -> str:
+    """Node name of estimator ``name`` in a graph (the graph files' estimator_{estimator})."""
+    return f"estimator_{name}"
+
+
+def _fqn(name: str, ns: str) -> str:
+    return f"{ns.rstrip('/')}/{name}" if ns not in ("", "/") else f"/{name}"
+
+
+def _call(node: Node, ex: Executor, srv_type: Any, service: str, request: Any,
+          timeout: float = SERVICE_WAIT) -> Any:
+    """Call ``service`` and return the answer; a missing or silent service is a ConfigError."""
+    client = node.create_client(srv_type, service)
+    try:
+        end = time.monotonic() + timeout
+        while not client.service_is_ready():
+            if time.monotonic() > end:
+                raise ConfigError(f"service {service} not found within {timeout:g} s")
+            ex.spin_once(timeout_sec=0.05)
+        return _wait(ex, client.call_async(request), timeout, service)
+    finally:
+        node.destroy_client(client)
+
+
+def controller_fqn(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> str:
+    """The controller's node name; a ConfigError if no graph runs on this domain."""
+    end = time.monotonic() + timeout
+    while True:
+        names = [_fqn(n, ns) for n, ns in node.get_node_names_and_namespaces()
+                 if n == "controller"]
+        if names or time.monotonic() > end:
+            break
+        ex.spin_once(timeout_sec=0.1)  # discovery is slow on a busy machine
+    if not names:
+        dom = os.environ.get("ROS_DOMAIN_ID", "0")
+        raise ConfigError(f"no controller on ROS_DOMAIN_ID={dom}: start a graph first "
+                          "(twomass launch --keep-running ...)")
+    return sorted(names)[0]
+
+
+def _managed_nodes(node: Node) -> list[str]:
+    """Nodes that offer ``~/describe`` (twomass estimator nodes)."""
+    out = []
+    for name, ns in node.get_node_names_and_namespaces():
+        fqn = _fqn(name, ns)
+        try:
+            services = node.get_service_names_and_types_by_node(name, ns)
+        except Exception:
+            continue
+        if any(s == f"{fqn}/describe" for s, _ in services):
+            out.append(fqn)
+    return sorted(out)
+
+
+def describe(node: Node, ex: Executor, fqn: str) -> dict[str, Any]:
+    """The ``~/describe`` record of one estimator node."""
+    res = _call(node, ex, Trigger, f"{fqn}/describe", Trigger.Request())
+    try:
+        info = json.loads(res.message)
+    except ValueError:
+        raise ConfigError(f"{fqn}/describe: not a JSON record") from None
+    return info if isinstance(info, dict) else {}
+
+
+def describe_all(node: Node, ex: Executor) -> list[EstimatorInfo]:
+    """Every estimator of the running graph, and any other publisher of an estimate."""
+    ctrl = controller_fqn(node, ex)
+    feedback = str(get_parameters(node, ex, ctrl, ["feedback"])["feedback"])
+    out: list[EstimatorInfo] = []
+    seen: set[str] = set()
+    for fqn in _managed_nodes(node):
+        d = describe(node, ex, fqn)
+        name = str(d.get("name", ""))
+        seen.add(name)
+        out.append(EstimatorInfo(fqn, name, str(d.get("implementation", "")),
+                                 str(d.get("state", "")), str(d.get("model", "")),
+                                 int(d.get("samples", 0)), name == feedback,
+                                 str(d.get("last_error", ""))))
+    # A node in any language may publish the estimate contract: it can be fed back too.
+    for topic, _ in node.get_topic_names_and_types():
+        name = topics.estimator_of(topic) or ""
+        if name and name not in seen and node.count_publishers(topic) > 0:
+            pubs = node.get_publishers_info_by_topic(topic)
+            who = ", ".join(sorted(_fqn(p.node_name, p.node_namespace) for p in pubs))
+            out.append(EstimatorInfo(who, name, "external node", "unmanaged", "", None,
+                                     name == feedback))
+    return sorted(out, key=lambda e: e.name)
+
+
+def find(node: Node, ex: Executor, name: str) -> str:
+    """The node of estimator ``name``; a ConfigError listing the running ones."""
+    end = time.monotonic() + SERVICE_WAIT
+    while True:
+        for fqn in _managed_nodes(node):
+            if describe(node, ex, fqn).get("name") == name:
+                return fqn
+        if time.monotonic() > end:
+            break
+        ex.spin_once(timeout_sec=0.2)  # discovery of services trickles in on a busy machine
+    have = [e.name for e in describe_all(node, ex)]
+    raise ConfigError(f"no estimator {name!r} in the running graph (running: "
+                      f"{', '.join(have) or 'none'}; start it with 'twomass estimator start "
+                      f"{name}')")
+
+
+def state_of(node: Node, ex: Executor, fqn: str) -> str:
+    """Lifecycle state label of ``fqn`` (unconfigured, inactive, active, finalized)."""
+    return str(_call(node, ex, GetState, f"{fqn}/get_state",
+                     GetState.Request()).current_state.label)
+
+
+def change_state(node: Node, ex: Executor, fqn: str, transition: str) -> bool:
+    """Request one lifecycle transition by label; whether the node made it."""
+    req = ChangeState.Request(transition=Transition(label=transition))
+    return bool(_call(node, ex, ChangeState, f"{fqn}/change_state", req).success)
+
+
+def run_info(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> dict[str, Any]:
+    """The running graph's /twomass/run_info record."""
+    got: list[str] = []
+    def on_info(m: Any) -> None:
+        got.append(m.data)
+
+    sub = node.create_subscription(String, topics.RUN_INFO, on_info, LATCHED_QOS)
+    try:
+        end = time.monotonic() + timeout
+        while not got and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        node.destroy_subscription(sub)
+    if not got:
+        dom = os.environ.get("ROS_DOMAIN_ID", "0")
+        raise ConfigError(f"no run on ROS_DOMAIN_ID={dom} ({topics.RUN_INFO} not seen within "
+                          f"{timeout:g} s): start one with 'twomass launch --keep-running'")
+    info = json.loads(got[-1])
+    return info if isinstance(info, dict) else {}
+
+
+def start_process(name: str, info: dict[str, Any], *, model: str | None,
+                  params: list[tuple[str, str]], log: Path) -> subprocess.Popen[bytes]:
+    """Start the estimator node ``name`` into the run described by ``info``, detached."""
+    mode = str(info.get("mode", "lockstep"))
+    plant = info.get("plant") or {}
+    values: list[tuple[str, str]] = [
+        ("estimator", name), ("preset", str(info.get("preset", "rig"))),
+        ("mode", mode), ("use_sim_time", "true" if mode == "lockstep" else "false"),
+        ("follow_run", "true"), ("Ts", repr(float(plant.get("Ts", 0.001))))]
+    if model:
+        values.append(("model", model))
+    values += params
+    argv = [str(Path(sys.executable).parent / "twomass-estimator"), "--ros-args", "-r",
+            f"__node:={node_name_of(name)}"]
+    for key, value in values:
+        argv += ["-p", f"{key}:={value}"]
+    fh = open(log, "wb")  # noqa: SIM115  (the child keeps it)
+    try:
+        return subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+    finally:
+        fh.close()
+
+
+def wait_for_estimate(node: Node, ex: Executor, name: str, proc: subprocess.Popen[bytes] | None,
+                      timeout: float) -> float | None:
+    """Wait for the first estimate of ``name`` published from now on; its stamp [s].
+
+    None if ``proc`` ended first (the caller reads why from its log).
+    """
+    got: list[float] = []
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+    def on_estimate(m: Any) -> None:
+        got.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+
+    sub = node.create_subscription(JointState, topics.estimate_topic(name), on_estimate, qos)
+    try:
+        end = time.monotonic() + timeout
+        while not got:
+            if proc is not None and proc.poll() is not None:
+                return None
+            if time.monotonic() > end:
+                raise ConfigError(f"estimator {name}: no estimate within {timeout:g} s")
+            ex.spin_once(timeout_sec=0.02)
+    finally:
+        node.destroy_subscription(sub)
+    return got[0]
+
+
+def use(node: Node, ex: Executor, source: str, timeout: float = 10.0) -> float:
+    """Feed ``source`` back; returns the stamp [s] of the first command that used it."""
+    ctrl = controller_fqn(node, ex)
+    if source not in ("true", "none"):
+        managed = {describe(node, ex, f).get("name"): f for f in _managed_nodes(node)}
+        if source in managed and (state := state_of(node, ex, managed[source])) != "active":
+            raise ConfigError(f"estimator {source} is {state}, it publishes nothing: "
+                              f"'twomass estimator reload {source} --model FILE' or a "
+                              "lifecycle activate first")
+    got: list[float] = []
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+
+    def on_command(m: Any) -> None:
+        if m.header.frame_id == source:
+            got.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+
+    sub = node.create_subscription(JointState, topics.COMMAND, on_command, qos)
+    try:
+        set_parameter(node, ex, ctrl, "feedback", source)
+        end = time.monotonic() + timeout
+        while not got:
+            if time.monotonic() > end:
+                raise ConfigError(f"{ctrl} accepted feedback {source} but no command used it "
+                                  f"within {timeout:g} s (is the run going?)")
+            ex.spin_once(timeout_sec=0.02)
+    finally:
+        node.destroy_subscription(sub)
+    return got[0]
