@@ -44,6 +44,7 @@ THIRD_PARTY: dict[str, tuple[str, str | None]] = {
     "mcap": ("python3-mcap-pip", "mcap"),
     "zstandard": ("python3-zstandard", "zstandard"),
     "lz4": ("python3-lz4", "lz4"),
+    "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
     **{name: (name, None) for name in (
         "rclpy", "std_msgs", "sensor_msgs", "diagnostic_msgs", "rosgraph_msgs",
         "rcl_interfaces", "std_srvs", "lifecycle_msgs", "builtin_interfaces")},

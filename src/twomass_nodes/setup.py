@@ -21,6 +21,7 @@ setup(
         "numpy",
         "PyYAML",
         "rosbags",
+        "foxglove-sdk",
     ],
     entry_points={"console_scripts": [
         "twomass-plant = twomass_nodes.plant:main",
@@ -29,6 +30,7 @@ setup(
         "twomass-estimator = twomass_nodes.estimator:main",
         "twomass-recorder = twomass_nodes.recorder:main",
         "twomass-nodes = twomass_nodes.host:main",
+        "twomass-viewer = twomass_nodes.viewer:main",
     ]},
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_nodes"]),
                 ("share/twomass_nodes", ["package.xml"])],

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as dt
 import json
+
+from twomass_cli.cmd_view import add_view_options
+from twomass_cli.examples import example
 
 __all__ = ["register"]
 
@@ -47,12 +51,16 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _play(args: argparse.Namespace) -> int:
+    from twomass_cli.cmd_view import check_address, viewer_beside
     from twomass_nodes.player import PlayOptions, play
 
     opts = PlayOptions(rate=args.rate, start_offset=args.start_offset, topics=args.topics or (),
                        loop=args.loop, clock=args.clock, wait=args.wait, paused=args.paused)
     opts.validate()
-    stats = play(args.bag, opts)
+    if args.view:
+        check_address("127.0.0.1", args.view_port, "--view-port")
+    with viewer_beside("127.0.0.1", args.view_port) if args.view else contextlib.nullcontext():
+        stats = play(args.bag, opts)
     for topic in sorted(stats.counts):
         print(f"  {topic}: {stats.counts[topic]}")
     print(f"{args.bag}: {sum(stats.counts.values())} messages, {stats.bag_s:.3f} s of bag "
@@ -101,15 +109,20 @@ def _replay(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``bag`` group."""
     p = sub.add_parser("bag", help="inspect, export, record and replay bags")
+    example(p, "twomass bag info run1 --json", "twomass bag export run1 --csv run1.csv",
+            "twomass bag record -o run4          # while a graph runs; Ctrl-C ends it",
+            "twomass bag play run1 --clock", "twomass bag repair run4")
     bag = p.add_subparsers(dest="bag_command", metavar="BAGCOMMAND", required=True)
     e = bag.add_parser("export", help="write one CSV row per control sample")
     e.add_argument("bag", metavar="BAG")
     e.add_argument("--csv", required=True, metavar="OUT")
+    example(e, "twomass bag export run1 --csv run1.csv   # t, w_ref, mL, w1, w2, ms, ...")
     e.set_defaults(func=_export)
 
     i = bag.add_parser("info", help="storage, duration, start/end, topics with types and counts")
     i.add_argument("bag", metavar="BAG")
     i.add_argument("--json", action="store_true", help="one JSON document (duration_s, topics…)")
+    example(i, "twomass bag info run1", "twomass bag info run1 --json")
     i.set_defaults(func=_info)
 
     r = bag.add_parser("record", help="record topics of the running graph into a new bag")
@@ -120,6 +133,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     r.add_argument("--no-compress", action="store_true", help="no zstd chunk compression")
     r.add_argument("--flush-period", type=float, default=None, metavar="S",
                    help="make data durable every S seconds (default 0.5: a kill loses < 1 s)")
+    example(r, "twomass bag record -o run4                      # every topic; Ctrl-C ends it",
+            "twomass bag record /twomass/measurement /twomass/state -o run5")
     r.set_defaults(func=_record)
 
     pl = bag.add_parser("play", help="publish a bag's messages with their original timing")
@@ -135,6 +150,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                     "seconds for every topic to have a subscriber (default 2)")
     pl.add_argument("--paused", action="store_true", help="start paused (space or the "
                     "~/pause service resumes)")
+    add_view_options(pl)
+    example(pl, "twomass bag play run1 --clock        # /clock from bag time, real time",
+            "twomass bag play run1 -r 0.5 --topics /twomass/measurement")
     pl.set_defaults(func=_play)
 
     rp = bag.add_parser("repair", help="rebuild a damaged bag (killed recorder, corrupt or cut "
@@ -144,6 +162,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     rp.add_argument("--no-compress", action="store_true", help="write MCAP chunks uncompressed")
     rp.add_argument("--no-backup", action="store_true", help="delete the damaged original "
                     "(only once the repaired bag holds what a plain read of it gives)")
+    example(rp, "twomass bag repair run4             # the original is kept as a backup")
     rp.set_defaults(func=_repair)
 
     rr = bag.add_parser("replay", help="replay a run into estimator nodes and record their "
@@ -158,4 +177,5 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     rr.add_argument("--timeout", type=float, default=10.0, metavar="S",
                     help="give up when an estimator stays silent this long")
     rr.add_argument("-s", "--storage", choices=("mcap", "sqlite3"), default="mcap")
+    example(rr, "twomass bag replay run1 --estimators nn_ff,kalman --out run1_est")
     rr.set_defaults(func=_replay)

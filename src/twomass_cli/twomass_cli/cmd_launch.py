@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
 from pathlib import Path
 
 from twomass_cli.cmd_simulate import add_run_options, config_from
+from twomass_cli.cmd_view import add_view_options, check_address, viewer_beside
+from twomass_cli.examples import example
 
 __all__ = ["check_options", "register"]
 
@@ -25,7 +28,8 @@ def check_options(rate: float, record: str | None) -> None:
         if not record.strip() or bag.name in ("", ".", ".."):
             raise ConfigError(f"--record {record!r}: expected the path of a new bag folder")
         if bag.exists():
-            raise ConfigError(f"output bag '{record}' already exists (expected a new folder)")
+            raise ConfigError(f"output bag '{record}' already exists (expected a new "
+                              "folder: choose another --record or delete that bag)")
         parent = bag.resolve().parent
         if not parent.is_dir():
             raise ConfigError(f"output bag '{record}': folder '{bag.parent}' does not exist")
@@ -38,9 +42,12 @@ def _run(args: argparse.Namespace) -> int:
 
     check_options(args.rate, args.record)
     cfg = config_from(args)
-    res = run_graph(cfg, scenario=args.scenario, graph=args.graph, mode=args.mode,
-                    rate=args.rate, record=args.record, keep_running=args.keep_running,
-                    storage=args.storage)
+    if args.view:
+        check_address("127.0.0.1", args.view_port, "--view-port")
+    with viewer_beside("127.0.0.1", args.view_port) if args.view else contextlib.nullcontext():
+        res = run_graph(cfg, scenario=args.scenario, graph=args.graph, mode=args.mode,
+                        rate=args.rate, record=args.record, keep_running=args.keep_running,
+                        storage=args.storage)
     for name, d in sorted(res.diagnostics.items()):
         print(f"twomass launch: {name}: {d.get('ticks', '?')} periods, missed "
               f"{d.get('missed', '?')} ({float(d.get('missed_share', 0)) * 100:.2f} %), "
@@ -73,4 +80,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--graph", default="default", metavar="FILE",
                    help="graph description: a name in ros_ws/graphs or a YAML file "
                    "(default: default)")
+    add_view_options(p)
+    example(p, "twomass launch --scenario rig_02 --plant rig --feedback nn_ff_opt --record run3",
+            "twomass launch --graph fast --scenario closed_loop --feedback nn_ff_opt",
+            "twomass launch --scenario closed_loop --mode realtime --keep-running   # Ctrl-C",
+            "twomass launch --scenario closed_loop --set controller.w0=45 --set controller.xi=1")
     p.set_defaults(func=_run)

@@ -1,0 +1,100 @@
+"""``twomass view``: the running graph live in Foxglove (a Foxglove WebSocket server).
+
+Also the ``--view`` option of ``twomass launch`` and ``twomass bag play``: the viewer
+then runs as a process of its own beside the graph or the player, started before and
+stopped after them (docs/view.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import signal
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+
+__all__ = ["DEFAULT_PORT", "add_view_options", "check_address", "register", "viewer_beside"]
+
+DEFAULT_PORT = 8765  # Foxglove's default for a WebSocket connection
+_STOP_TIMEOUT = 5.0  # s the viewer has to exit after SIGINT before it is killed
+
+
+def check_address(host: str, port: int, option: str = "--port") -> None:
+    """Refuse a port out of range, an empty host, or a port something already listens on."""
+    from twomass_common.errors import ConfigError
+
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"{option} {port}: expected a TCP port from 0 to 65535 (0: any "
+                          f"free port; default {DEFAULT_PORT})")
+    if not host.strip():
+        raise ConfigError("--host '': expected an address to listen on, e.g. 127.0.0.1")
+    if port == 0:
+        return
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+        # As the server will: a connection of a previous viewer in TIME_WAIT is no clash.
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError as exc:
+            raise ConfigError(f"{option} {port}: cannot listen on {host}:{port} "
+                              f"({exc.strerror}); expected a free port, e.g. "
+                              f"{option} {port + 1}") from None
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the CLI goes away, however it ends (Linux)."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+@contextlib.contextmanager
+def viewer_beside(host: str, port: int) -> Iterator[subprocess.Popen[bytes]]:
+    """Run the viewer as its own process for the duration of the block.
+
+    Its own session: Ctrl-C reaches the CLI, which stops the viewer after the run, so a
+    client sees the run to its end.
+    """
+    argv = [sys.executable, "-m", "twomass_nodes.viewer", "--ros-args", "-p",
+            f"host:={host}", "-p", f"port:={port}"]
+    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, start_new_session=True,
+                            preexec_fn=_die_with_parent)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=_STOP_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def add_view_options(p: argparse.ArgumentParser) -> None:
+    """``--view`` and ``--view-port`` of a command that runs or plays a graph."""
+    p.add_argument("--view", action="store_true", help="also serve the topics to Foxglove "
+                   "(a Foxglove WebSocket server on 127.0.0.1, see twomass view)")
+    p.add_argument("--view-port", type=int, default=DEFAULT_PORT, metavar="PORT",
+                   help=f"port of that server (default {DEFAULT_PORT})")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from twomass_nodes import viewer
+
+    check_address(args.host, args.port)
+    return viewer.main(["twomass-viewer", "--ros-args", "-p", f"host:={args.host}",
+                        "-p", f"port:={args.port}"])
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add ``view``."""
+    p = sub.add_parser("view", help="serve the running graph's topics to Foxglove (Foxglove "
+                       "WebSocket server) until Ctrl-C")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default "
+                   "127.0.0.1; 0.0.0.0 for every interface)")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT,
+                   help=f"TCP port (default {DEFAULT_PORT}; 0: any free port)")
+    p.set_defaults(func=_run)

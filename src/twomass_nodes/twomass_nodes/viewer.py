@@ -1,0 +1,261 @@
+"""``twomass-viewer``: the running graph live in Foxglove, over the Foxglove WebSocket protocol.
+
+Every ``/twomass/...`` topic and ``/diagnostics`` is advertised as a channel with its
+ros2msg schema (the full message definition) and forwarded as the CDR bytes received,
+never re-encoded. Topics that appear later (an estimator started while the graph runs)
+are found again every ``discovery_period``. A topic is subscribed on the ROS side only
+while a Foxglove client subscribes to its channel, and then best-effort: a reader that
+acknowledges nothing cannot make a reliable writer wait, so the rig runs as fast with
+the viewer as without it (docs/view.md).
+
+Log time of a message: the ``header.stamp`` of stamped types (t_k in lockstep, so the
+plots run on the rig's time), else the last stamp seen. A new run on
+``/twomass/run_info`` starts a new session in the clients (time starts again at 0).
+
+Parameters: ``host``, ``port`` (0: any free port; the URL goes to stdout),
+``discovery_period`` (s). SIGINT or SIGTERM stops the server.
+"""
+
+from __future__ import annotations
+
+import functools
+import struct
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import foxglove
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from twomass_bags.msgdefs import MSGDEFS
+from twomass_common import topics
+from twomass_common.errors import ConfigError, TwomassError
+from twomass_nodes.executor import ros_args_error, stderr_replayed_on_success
+from twomass_nodes.params import declare_value, refuse_undeclared_overrides
+from twomass_nodes.qos import LATCHED_QOS
+from twomass_nodes.recorder import _run_id_of, message_class
+
+__all__ = ["VIEW_QOS", "ViewerNode", "forwarded", "main", "message_definition"]
+
+# Best effort: the writer neither waits for nor resends to this reader, whatever it does.
+# Volatile: no history handed over on a subscribe (a viewer shows what happens now). The
+# depth only bounds what queues here while the process is busy; the oldest goes first.
+VIEW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+_PREFIX = "/twomass/"
+_OTHERS = ("/diagnostics",)
+# Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
+_STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
+                          "diagnostic_msgs/msg/DiagnosticArray"})
+_STAMP = struct.Struct("<iI")
+_SINK_POLL = 0.1  # s between two looks at which channels a client subscribes to
+_PENDING_MAX = 100  # unstamped messages held until the first stamp
+
+
+def forwarded(topic: str) -> bool:
+    """Whether the viewer forwards ``topic``: the contract's topics and /diagnostics."""
+    return topic.startswith(_PREFIX) or topic in _OTHERS
+
+
+@functools.cache
+def _typestore() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def message_definition(msgtype: str) -> str | None:
+    """The full ros2msg definition of ``msgtype`` (with its dependencies), or None."""
+    if msgtype in MSGDEFS:
+        return MSGDEFS[msgtype][0]
+    try:
+        return str(_typestore().generate_msgdef(msgtype)[0])
+    except (KeyError, ValueError, TypeError):
+        return None
+
+
+@dataclass
+class _Forward:
+    """One forwarded topic: its Foxglove channel and, while a client wants it, its reader."""
+
+    topic: str
+    msgtype: str
+    cls: Any
+    channel: foxglove.Channel
+    sub: Any = None
+
+
+class ViewerNode(Node):
+    """Runs the Foxglove WebSocket server and feeds it the graph's raw messages."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Read the parameters, start the server and start discovering topics."""
+        super().__init__("twomass_viewer", **kwargs)
+        host = str(declare_value(self, "host", "127.0.0.1", "address the Foxglove WebSocket "
+                                 "server listens on"))
+        port = int(declare_value(self, "port", 8765, "TCP port of the Foxglove WebSocket "
+                                 "server (0: any free port)", lo=0, hi=65535))
+        discovery = float(declare_value(self, "discovery_period", 0.5, "seconds between two "
+                                        "looks for new topics", unit="s", lo=1e-3, hi=3600.0))
+        refuse_undeclared_overrides(self)
+        if not host.strip():
+            raise ConfigError("viewer: parameter 'host' is empty (expected an address, e.g. "
+                              "127.0.0.1)")
+        # The viewer keeps no clock of its own: log times come from the messages' stamps.
+        self._time_source.detach_node()
+        try:
+            self.server = foxglove.start_server(name="twomass", host=host, port=port)
+        except RuntimeError as exc:
+            why = str(exc).removeprefix("FoxgloveError: ")
+            raise ConfigError(f"viewer: cannot listen on {host}:{port} ({why}; expected a "
+                              "free port and an address of this machine)") from None
+        self.url = f"ws://{host}:{self.server.port}"
+        self._forwards: dict[str, _Forward] = {}
+        self._warned: set[str] = set()
+        self._stamp_ns = 0
+        self._pending: list[tuple[foxglove.Channel, bytes]] = []
+        self._run_id: str | None = None
+        self._run_info_sub: Any = None
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(discovery, self._discover, clock=steady)
+        self.create_timer(_SINK_POLL, self._follow_clients, clock=steady)
+        self._discover()
+
+    def close(self) -> None:
+        """Stop the WebSocket server (clients see the connection close)."""
+        self.server.stop()
+
+    # -- topics -----------------------------------------------------------------------
+
+    def _discover(self) -> None:
+        """Advertise forwarded topics that have a publisher and no channel yet."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._forwards or not forwarded(topic) or not types:
+                continue
+            if not self.count_publishers(topic):
+                continue  # only subscribers so far (our own among them): nothing to show
+            self._advertise(topic, types[0])
+
+    def _advertise(self, topic: str, msgtype: str) -> None:
+        text = message_definition(msgtype)
+        try:
+            cls = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError):
+            cls = None
+        if text is None or cls is None:
+            if topic not in self._warned:
+                self._warned.add(topic)
+                self.get_logger().warning(f"not forwarding {topic}: no message definition "
+                                          f"of {msgtype}")
+            return
+        schema = foxglove.Schema(name=msgtype, encoding="ros2msg", data=text.encode())
+        channel = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
+        self._forwards[topic] = _Forward(topic, msgtype, cls, channel)
+        print(f"advertising {topic} ({msgtype})", flush=True)
+        if topic == topics.RUN_INFO:
+            # Always read: a new run restarts time at 0, its clients start a new session.
+            # Reliable is harmless here: one latched message per run.
+            self._run_info_sub = self.create_subscription(
+                cls, topic, functools.partial(self._on_run_info, channel), LATCHED_QOS,
+                raw=True)
+
+    def _follow_clients(self) -> None:
+        """Subscribe to a topic while a client subscribes to its channel, and only then."""
+        for fw in self._forwards.values():
+            if fw.topic == topics.RUN_INFO:
+                continue
+            wanted = fw.channel.has_sinks()
+            if wanted and fw.sub is None:
+                fw.sub = self.create_subscription(
+                    fw.cls, fw.topic, self._forwarder(fw), VIEW_QOS, raw=True)
+            elif not wanted and fw.sub is not None:
+                self.destroy_subscription(fw.sub)
+                fw.sub = None
+
+    # -- messages ---------------------------------------------------------------------
+
+    def _forwarder(self, fw: _Forward) -> Callable[[bytes], None]:
+        """The raw callback of one topic: its bytes to its channel, with a log time."""
+        log = fw.channel.log
+        if fw.msgtype in _STAMP_FIRST:
+            def stamped(raw: bytes) -> None:
+                sec, nsec = _STAMP.unpack_from(raw, 4)  # after the 4-byte CDR header
+                t = sec * 1_000_000_000 + nsec
+                self._stamp_ns = t
+                if self._pending:
+                    self._flush_pending(t)
+                log(raw, log_time=t)
+            return stamped
+
+        def unstamped(raw: bytes) -> None:
+            self._log_unstamped(fw.channel, raw)
+        return unstamped
+
+    def _log_unstamped(self, channel: foxglove.Channel, raw: bytes) -> None:
+        if self._stamp_ns:
+            channel.log(raw, log_time=self._stamp_ns)
+        else:
+            # No time yet (a run's record comes before its first sample): wait for it, so
+            # that wall clock and simulated time never share one timeline.
+            if len(self._pending) < _PENDING_MAX:
+                self._pending.append((channel, raw))
+
+    def _flush_pending(self, t: int) -> None:
+        for channel, raw in self._pending:
+            channel.log(raw, log_time=t)
+        self._pending.clear()
+
+    def _on_run_info(self, channel: foxglove.Channel, raw: bytes) -> None:
+        run_id = _run_id_of(raw)
+        if self._run_id is not None and run_id != self._run_id:
+            self.server.clear_session()
+            self._stamp_ns = 0
+            self._pending.clear()
+        self._run_id = run_id
+        if channel.has_sinks():
+            self._log_unstamped(channel, raw)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Serve until SIGINT/SIGTERM; bad parameters or a port in use exit with 2."""
+    node: ViewerNode | None = None
+    code = 0
+    try:
+        try:
+            with stderr_replayed_on_success():
+                rclpy.init(args=list(argv) if argv is not None else sys.argv)
+        except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
+            print(f"twomass: error: {ros_args_error(exc)}", file=sys.stderr, flush=True)
+            return 2
+        node = ViewerNode()
+        print(f"twomass view: Foxglove WebSocket server on {node.url} (in Foxglove: Open "
+              f"connection, Foxglove WebSocket, {node.url})", flush=True)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # spin_once with a timeout: the EventsExecutor's spin() ignores signals.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except TwomassError as exc:
+        print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
