@@ -39,7 +39,8 @@ class RunWriter:
             raise BagError(f"unknown storage {storage!r} (expected one of: "
                            f"{', '.join(STORAGES)})")
         if self.path.exists():
-            raise BagError(f"output bag '{self.path}' already exists (expected a new folder)")
+            raise BagError(f"output bag '{self.path}' already exists (expected a new folder: "
+                           "choose another output name or delete that bag)")
         parent = self.path.parent
         if not parent.is_dir():
             raise BagError(f"output bag '{self.path}': folder '{parent}' does not exist")

@@ -81,7 +81,8 @@ class BagRecorder:
         if not flush_period > 0:
             raise BagError(f"flush period {flush_period} s: expected a positive number")
         if self.path.exists():
-            raise BagError(f"output bag '{self.path}' already exists (expected a new folder)")
+            raise BagError(f"output bag '{self.path}' already exists (expected a new folder: "
+                           "choose another output name or delete that bag)")
         parent = self.path.absolute().parent
         if not parent.is_dir():
             raise BagError(f"output bag '{self.path}': folder '{parent}' does not exist")

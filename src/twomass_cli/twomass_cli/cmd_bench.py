@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from twomass_cli.examples import example
+
 __all__ = ["bench_estimators", "format_table", "recorded_inputs", "register"]
 
 REFERENCE = "kalman"  # what the ratios are taken against (the paper's comparison)
@@ -135,6 +137,7 @@ def _run_estimators(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``bench`` group and its ``estimators`` subcommand."""
     p = sub.add_parser("bench", help="speed measurements")
+    example(p, "twomass bench estimators")
     group = p.add_subparsers(dest="bench", metavar="WHAT", required=True)
     e = group.add_parser("estimators", help="per-sample compute time of every estimator")
     e.add_argument("--estimators", default="", metavar="NAMES",
@@ -147,4 +150,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "counts (default: 7)")
     e.add_argument("--json", metavar="OUT", help='write {NAME: {"us_per_sample": ..}} of '
                    'the timed estimators here')
+    example(e, "twomass bench estimators",
+            "twomass bench estimators --estimators nn_ff_opt,kalman --json bench.json")
     e.set_defaults(func=_run_estimators)

@@ -1,4 +1,4 @@
-"""``twomass demo``: the rig with the shipped estimators, in a minute, with a summary."""
+"""``twomass demo``: the rig with the shipped estimators, in a minute: a summary and a picture."""
 
 from __future__ import annotations
 
@@ -8,15 +8,20 @@ from pathlib import Path
 
 import numpy as np
 
+from twomass_cli.examples import example
+from twomass_common.errors import ConfigError
+
 __all__ = ["register"]
 
 
 def _summary(bag: Path) -> None:
-    """Print eq. 12 errors of every estimator and the drive's tracking from a run bag."""
+    """Print eq. 12 errors of every estimator and the drive's tracking; draw the run."""
     from twomass_bags.bagio import read_run, sample_table
     from twomass_estimators.evaluation.metrics import eq12
+    from twomass_sim.plotting import plot_run
 
     cols = sample_table(read_run(bag))
+    png = plot_run(cols, bag.with_name(bag.name + ".png"), title=f"twomass demo: {bag.name}")
     w2, ms = np.asarray(cols["w2"]), np.asarray(cols["ms"])
     print(f"\nrun: {bag}  ({len(w2)} samples, feedback: {sorted(set(cols['feedback']))})")
     print(f"  load speed tracking, mean |w2 - w_ref|: {np.nanmean(abs(w2 - cols['w_ref'])):.4f}"
@@ -31,6 +36,8 @@ def _summary(bag: Path) -> None:
                 ok = np.isfinite(x_hat)  # samples the estimator did not publish read as NaN
                 e.append(eq12(x[ok], x_hat[ok])["eq12_percent"])
             print(f"  {n:12s} {e[0]:11.3f} {e[1]:11.3f}")
+    print(f"\npicture (speeds, shaft torque true and estimated, feedback source): "
+          f"{png.resolve()}")
 
 
 def _invoke(argv: list[str]) -> int:
@@ -52,7 +59,14 @@ def _run(args: argparse.Namespace) -> int:
     names = registry.available()
     feedback = args.feedback or ("nn_ff_opt" if "nn_ff_opt" in names else "true")
     out = Path(args.out) / time.strftime("demo-%Y%m%d-%H%M%S")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.exists():
+        raise ConfigError(f"output bag '{out}' already exists (choose another --out or "
+                          "delete it)")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {args.out}: cannot create the folder ({exc.strerror}); "
+                          "choose a writable folder") from None
     # The fed-back estimator and the Kalman filter, the paper's reference on the rig:
     # few enough node processes for a 2-core machine to run the graph briskly.
     shown = [n for n in dict.fromkeys([feedback, "kalman"]) if n in names]
@@ -75,12 +89,19 @@ def _run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``demo``."""
-    p = sub.add_parser("demo", help="run the rig with the shipped estimators and summarise")
+    p = sub.add_parser(
+        "demo", help="run the rig with the shipped estimators, summarise and draw the run",
+        description="Run the closed_loop scenario on the node graph with the shipped "
+        "estimators, print the eq. 12 errors and write a PNG beside the bag.")
     p.add_argument("--scenario", default="closed_loop")
     p.add_argument("--plant", default="rig", metavar="PRESET")
     p.add_argument("--feedback", default="", metavar="SOURCE",
                    help="default: nn_ff_opt when shipped, else true")
-    p.add_argument("--out", default="out", metavar="DIR", help="folder for the run's bag")
+    p.add_argument("--out", default="out", metavar="DIR",
+                   help="folder for the run's bag and its PNG (default: out)")
     p.add_argument("--graph", default="fast", help="graph description (default: fast)")
     p.add_argument("--offline", action="store_true", help="use the offline simulator")
+    example(p, "twomass demo                        # node graph, nn_ff_opt fed back; bag, PNG",
+            "twomass demo --offline --out demo/  # the same run by the offline simulator",
+            "twomass demo --feedback kalman --scenario rig_02")
     p.set_defaults(func=_run)

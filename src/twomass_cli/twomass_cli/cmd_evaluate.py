@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from twomass_cli.examples import example
+
 __all__ = ["register"]
 
 
@@ -115,6 +117,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
                    help="model folder or W2FILE,MSFILE for one estimator (repeatable)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    example(p, "twomass evaluate --bag run2 --out eval/",
+            "twomass evaluate --bag run2 --out eval2/ --estimators nn_ff_opt,kalman "
+            "--model nn_ff_opt=models/rig")
     p.set_defaults(func=_evaluate)
 
     s = sub.add_parser("study", help="sweep input window and hidden size for FF and CF "
@@ -136,4 +141,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     s.add_argument("--restarts", type=int, default=2, help="restarts per cell (default 2)")
     s.add_argument("--epochs", type=int, default=200, help="LM epochs (default 200)")
     s.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    example(s, "twomass study --bag training_clean --test-bag testing_clean --out study/",
+            "twomass study --bag training_rig --test-bag testing_rig --form laguerre "
+            "--pole 0.85 --windows 2,4,6,8 --hidden 2,4,6")
     s.set_defaults(func=_study)

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from twomass_sim.experiment import PlannedRun
 
+from twomass_cli.examples import example
+
 __all__ = ["register"]
 
 
@@ -89,6 +91,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--graph", nargs="?", const="default", default=None, metavar="GRAPH",
                    help="run through the ROS node graph in lockstep (graph description, "
                    "default: default) instead of the offline simulator")
+    example(p, "twomass experiment fig8 --out fig8/             # closed_loop, w0 = 40, xi = 0.7",
+            "twomass experiment fig10 --out fig10/           # rig_02 and rig_04, w0 = 45, xi = 1",
+            "twomass experiment fig8 --out fig8g/ --graph    # the same runs on the node graph",
+            "twomass experiment fig8 --out fig8s/ --sources true,none,nn_ff_opt")
     # For tests: cut every run short (s).
     p.add_argument("--duration", type=float, default=None, help=argparse.SUPPRESS)
     p.set_defaults(func=_run)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from twomass_cli.examples import example
+
 __all__ = ["add_run_options", "register"]
 
 
@@ -77,4 +79,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "scenario, preset, seed and every parameter); other run options are ignored")
     p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"))
     p.add_argument("--no-compress", action="store_true", help="write without zstd")
+    example(p, "twomass simulate --scenario closed_loop --plant rig --feedback true --out run1",
+            "twomass simulate --scenario testing --plant clean --estimators nn_ff_opt,kalman "
+            "--out run2",
+            "twomass simulate --scenario rig_02 --feedback nn_ff_opt --set controller.w0=45 "
+            "--out run6",
+            "twomass simulate --repeat run1 --out run1_again")
     p.set_defaults(func=_run)

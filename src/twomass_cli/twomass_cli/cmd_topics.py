@@ -14,6 +14,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from twomass_cli.examples import example
+
 __all__ = ["message_to_plain", "register"]
 
 _HIDDEN_NODE_PREFIXES = ("twomass_cli_", "twomass_launch_", "_ros2cli")
@@ -324,45 +326,57 @@ def _common(p: argparse.ArgumentParser, *, timeout: bool = False) -> None:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``node``, ``topic`` and ``param``."""
     node_p = sub.add_parser("node", help="nodes of the running graph (ros2 node)")
+    example(node_p, "twomass node list")
     node_sub = node_p.add_subparsers(dest="what", metavar="ACTION", required=True)
     p = node_sub.add_parser("list", help="list the running nodes")
     _common(p)
+    example(p, "twomass node list")
     p.set_defaults(func=_node_list)
 
     topic_p = sub.add_parser("topic", help="topics of the running graph (ros2 topic)")
+    example(topic_p, "twomass topic list -v", "twomass topic hz /twomass/measurement")
     topic_sub = topic_p.add_subparsers(dest="what", metavar="ACTION", required=True)
     p = topic_sub.add_parser("list", help="list the topics")
     _common(p)
     p.add_argument("-v", "--verbose", action="store_true",
                    help="with type and publisher/subscriber counts")
+    example(p, "twomass topic list", "twomass topic list -v")
     p.set_defaults(func=_topic_list)
     p = topic_sub.add_parser("echo", help="print messages of a topic")
     _common(p, timeout=True)
     p.add_argument("topic")
     p.add_argument("--count", type=int, default=1, metavar="N",
                    help="messages to print before exiting (default 1)")
+    example(p, "twomass topic echo /twomass/command --count 3")
     p.set_defaults(func=_echo)
     p = topic_sub.add_parser("hz", help="measure the rate of a topic")
     _common(p, timeout=True)
     p.add_argument("topic")
     p.add_argument("--duration", type=float, default=2.0, metavar="S",
                    help="seconds to measure (default 2)")
+    example(p, "twomass topic hz /twomass/measurement --duration 5")
     p.set_defaults(func=_hz)
 
     param_p = sub.add_parser("param", help="parameters of a running node (ros2 param)")
+    example(param_p, "twomass param get /controller feedback",
+            "twomass param set /controller feedback kalman")
     param_sub = param_p.add_subparsers(dest="what", metavar="ACTION", required=True)
     p = param_sub.add_parser("list", help="list a node's parameters")
     _common(p, timeout=True)
     p.add_argument("node", help="node name, e.g. /controller")
+    example(p, "twomass param list /controller")
     p.set_defaults(func=_param_list)
     p = param_sub.add_parser("get", help="print a parameter's value")
     _common(p, timeout=True)
     p.add_argument("node")
     p.add_argument("name")
+    example(p, "twomass param get /controller w0")
     p.set_defaults(func=_param_get)
     p = param_sub.add_parser("set", help="set a parameter (checked by the node)")
     _common(p, timeout=True)
     p.add_argument("node")
     p.add_argument("name")
     p.add_argument("value", help="YAML value, e.g. 0.5, true, nn_ff")
+    example(p, "twomass param set /controller feedback kalman   # swap the fed-back estimator",
+            "twomass param set /controller feedback_timeout 0.05")
     p.set_defaults(func=_param_set)

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from twomass_cli.examples import example
 from twomass_estimators.neural.progress import prune_one, train_one
 
 __all__ = ["register"]
@@ -127,6 +128,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--val-fraction", type=float, help="held-out share (default 0.2)")
     p.add_argument("--restarts", type=int, help="random restarts (default 6)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
+    example(p, "twomass train --bag run2 --arch ff --target w2 --out ff_w2.json",
+            "twomass train --bag training_rig --arch cf --target ms --form laguerre "
+            "--window 8 --hidden 3 --pole 0.85 --out cf_ms.json")
     p.set_defaults(func=_train)
 
     q = sub.add_parser("prune", help="prune a network as the paper's section 4")
@@ -136,6 +140,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     q.add_argument("--tries", type=int, default=3, help="best removals retrained per step "
                    "before concluding that none lowers the error (default 3; 1: strictly "
                    "greedy)")
+    example(q, "twomass prune ff_w2.json --bag run2 --out ff_w2_opt.json",
+            "twomass prune ff_w2.json --bag run2 --out ff_w2_greedy.json --tries 1")
     q.set_defaults(func=_prune)
 
     a = sub.add_parser("train-all", help="simulate the training runs and remake every "
@@ -148,4 +154,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "models folder of the package)")
     a.add_argument("--restarts", type=int, help="random restarts per network (default 6)")
     a.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
+    example(a, "twomass train-all --models my_models/   # about 3 minutes; then "
+            "--model nn_ff=my_models/rig",
+            "twomass train-all --presets clean --restarts 2 --models quick_models/")
     a.set_defaults(func=_train_all)

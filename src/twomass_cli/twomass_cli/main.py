@@ -28,6 +28,7 @@ COMMANDS = (
     "twomass_cli.cmd_bench",
     "twomass_cli.cmd_experiment",
     "twomass_cli.cmd_view",
+    "twomass_cli.cmd_report",
     "twomass_cli.cmd_estimator",
 )
 

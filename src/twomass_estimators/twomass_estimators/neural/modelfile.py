@@ -201,13 +201,19 @@ def from_dict(doc: Any, where: str, *, target: str | None = None) -> NeuralModel
     return model
 
 
+# Where the shipped model sets live (package data), named in the missing-file error.
+_SHIPPED = Path(__file__).resolve().parents[1] / "models"
+
+
 def load(path: str | Path, *, target: str | None = None) -> NeuralModel:
     """Read and check a model file; ``target`` (w2 or ms) must match when given."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ModelFileError(f"model file '{p}' does not exist") from None
+        raise ModelFileError(f"model file '{p}' does not exist (the shipped models are in "
+                             f"{_SHIPPED}/<preset>/, made again by `twomass train-all`; "
+                             "`twomass train` makes one of your own)") from None
     except OSError as exc:
         raise ModelFileError(f"model file '{p}': cannot read ({exc.strerror})") from None
     except UnicodeDecodeError as exc:
