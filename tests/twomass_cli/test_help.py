@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 
 import pytest
 
@@ -10,7 +11,9 @@ from tests.conftest import run_cli
 from twomass_cli.main import build_parser
 
 # Commands whose module is being written elsewhere: checked once they have examples.
-PENDING = {"estimator", "use", "view"}
+PENDING = {"estimator", "use"}
+# "examples:", "example:" or "examples (on a running graph):" on a line of its own.
+SECTION = re.compile(r"\n(examples?(?: \([^\n]*\))?):\n")
 
 
 def _commands(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()
@@ -40,10 +43,11 @@ def test_help_has_examples(path: tuple[str, ...]) -> None:
     """``twomass PATH --help`` has an examples section of ``twomass`` command lines."""
     parser = dict(COMMANDS)[path]
     text = parser.format_help()
-    if path[0] in PENDING and "examples:" not in text:
+    found = SECTION.search(text)
+    if path[0] in PENDING and found is None:
         pytest.skip(f"{path[0]}: its examples are being written with the command")
-    assert "\nexamples:\n" in text, f"twomass {' '.join(path)} --help has no examples"
-    section = text.split("\nexamples:\n", 1)[1]
+    assert found is not None, f"twomass {' '.join(path)} --help has no examples"
+    section = text[found.end():]
     lines = [x.strip() for x in section.splitlines() if x.strip()]
     assert lines and lines[0].startswith("twomass "), section
     # Each example names this very command (a copy-paste line, not another command's).

@@ -16,6 +16,8 @@ import subprocess
 import sys
 from collections.abc import Iterator
 
+from twomass_cli.examples import example
+
 __all__ = ["DEFAULT_PORT", "add_view_options", "check_address", "register", "viewer_beside"]
 
 DEFAULT_PORT = 8765  # Foxglove's default for a WebSocket connection
@@ -97,4 +99,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "127.0.0.1; 0.0.0.0 for every interface)")
     p.add_argument("--port", type=int, default=DEFAULT_PORT,
                    help=f"TCP port (default {DEFAULT_PORT}; 0: any free port)")
+    example(p, f"twomass view          # then open ws://127.0.0.1:{DEFAULT_PORT} in Foxglove",
+            "twomass launch --scenario closed_loop --keep-running --view   # the same, "
+            "started with the graph")
     p.set_defaults(func=_run)
