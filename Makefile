@@ -5,7 +5,7 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.twomass-installed
-PKGS := twomass_common twomass_bags twomass_plant twomass_control twomass_estimators twomass_sim twomass_nodes twomass_bringup twomass_cli
+PKGS := twomass_common twomass_bags twomass_plant twomass_control twomass_estimators twomass_sim twomass_nodes twomass_bringup twomass_cli twomass_testing
 # DDS stays on loopback; each make run gets its own domain unless one is given.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))

@@ -27,6 +27,7 @@ LAYERS = [
     "twomass_nodes",
     "twomass_bringup",
     "twomass_cli",
+    "twomass_testing",
 ]
 
 # Import name -> (rosdep key for package.xml, distribution name for install_requires).
@@ -45,6 +46,7 @@ THIRD_PARTY: dict[str, tuple[str, str | None]] = {
     "zstandard": ("python3-zstandard", "zstandard"),
     "lz4": ("python3-lz4", "lz4"),
     "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
+    "pytest": ("python3-pytest", "pytest"),
     **{name: (name, None) for name in (
         "rclpy", "std_msgs", "sensor_msgs", "diagnostic_msgs", "rosgraph_msgs",
         "rcl_interfaces", "std_srvs", "lifecycle_msgs", "builtin_interfaces")},

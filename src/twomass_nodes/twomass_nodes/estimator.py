@@ -106,6 +106,7 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self._history: deque[tuple[int, float, float]] = deque(maxlen=HISTORY)
         self._latest: tuple[int, float, float] | None = None  # (t, w2, ms) not published
         self._published_t = -1
+        self._rt_used = -1  # real time: stamp of the last measurement stepped on
         self._meas = JointStateReader(("w1", "me"), topics.MEASUREMENT)
         # A node started while the run goes on joins at the first sample it sees.
         self.join = SampleJoin(self._step, Ts_ns=self.Ts_ns, realtime=self.realtime,
@@ -241,9 +242,14 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self.join.offer("meas", t, v)
 
     def on_tick(self) -> None:
-        """Real-time period: step on the newest measurement."""
+        """Real-time period: step on the newest measurement, once per measured sample.
+
+        A period without a new measurement (the plant late) is skipped: stepping the
+        same sample twice would publish two estimates with one stamp.
+        """
         newest = self.join.newest("meas")
-        if newest is not None:
+        if newest is not None and newest[0] > self._rt_used:
+            self._rt_used = newest[0]
             self._step(newest[0], {"meas": newest[1]})
 
     def poll(self) -> None:

@@ -1,0 +1,75 @@
+"""The pytest fixtures (registered through the ``pytest11`` entry point)."""
+
+from __future__ import annotations
+
+import itertools
+import os
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from twomass_testing.processes import GraphProcess, NodeProcess
+from twomass_testing.streams import RosClient
+
+__all__ = ["launch_graph", "next_domain_id", "ros_client", "ros_domain", "start_node"]
+
+# Domains 1..230, starting where this pytest process's pid puts it, so that parallel
+# pytest runs on one machine rarely meet (each test also gets one of its own).
+_DOMAINS = itertools.count((os.getpid() * 7) % 80 + 1)
+
+
+def next_domain_id() -> int:
+    """A ROS_DOMAIN_ID that no other test of this pytest run uses."""
+    return (next(_DOMAINS) - 1) % 230 + 1
+
+
+@pytest.fixture
+def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
+    """An isolated DDS domain: loopback only, a domain id of this test's own (in os.environ)."""
+    dom = next_domain_id()
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(dom))
+    return dom
+
+
+@pytest.fixture
+def launch_graph(ros_domain: int, tmp_path: Path) -> Iterator[Callable[..., GraphProcess]]:
+    """Start ``twomass launch ARGS`` (real processes); every graph is stopped after the test."""
+    started: list[GraphProcess] = []
+
+    def start(*args: str, connected: bool = True, timeout: float = 120.0) -> GraphProcess:
+        g = GraphProcess(list(args), dict(os.environ), cwd=tmp_path)
+        started.append(g)
+        if connected:
+            g.wait_connected(timeout)
+        return g
+
+    yield start
+    for g in started:
+        g.stop()
+
+
+@pytest.fixture
+def start_node(ros_domain: int, tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
+    """Start a node executable with ``--ros-args ...``; every node is stopped after the test."""
+    started: list[NodeProcess] = []
+
+    def start(executable: str, *ros_args: str) -> NodeProcess:
+        n = NodeProcess(executable, list(ros_args), dict(os.environ), cwd=tmp_path)
+        started.append(n)
+        return n
+
+    yield start
+    for n in started:
+        n.stop()
+
+
+@pytest.fixture
+def ros_client(ros_domain: int) -> Iterator[RosClient]:
+    """The test's own rclpy node on the test's domain."""
+    client = RosClient(ros_domain)
+    try:
+        yield client
+    finally:
+        client.close()

@@ -1,0 +1,116 @@
+"""Real processes of a test: a launched graph or single node executables."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+__all__ = ["GraphProcess", "NodeProcess", "bin_dir"]
+
+
+def bin_dir() -> Path:
+    """Where the twomass executables are: beside this interpreter."""
+    return Path(sys.executable).parent
+
+
+class _Process:
+    """A child process whose output is collected line by line in the background."""
+
+    def __init__(self, argv: list[str], env: dict[str, str], cwd: Path | None) -> None:
+        self.argv = argv
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, text=True, env=env, cwd=cwd,
+                                     start_new_session=True)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    @property
+    def pid(self) -> int:
+        """The process id."""
+        return self.proc.pid
+
+    @property
+    def output(self) -> str:
+        """Everything the process printed so far (stdout and stderr)."""
+        return "\n".join(self.lines)
+
+    def wait_for_line(self, text: str, timeout: float) -> str:
+        """Wait until a line containing ``text`` was printed; AssertionError on timeout."""
+        end = time.monotonic() + timeout
+        seen = 0
+        while time.monotonic() < end:
+            for line in self.lines[seen:]:
+                if text in line:
+                    return line
+            seen = len(self.lines)
+            if self.proc.poll() is not None and seen == len(self.lines):
+                self._reader.join(timeout=1.0)
+                if not any(text in ln for ln in self.lines):
+                    raise AssertionError(f"{self.argv[0]} ended ({self.proc.returncode}) "
+                                         f"before printing {text!r}:\n{self.output}")
+            time.sleep(0.02)
+        raise AssertionError(f"{text!r} not printed within {timeout:g} s:\n{self.output}")
+
+    def wait(self, timeout: float) -> int:
+        """Wait for the process to end by itself; its exit code."""
+        code = self.proc.wait(timeout=timeout)
+        self._reader.join(timeout=2.0)
+        return code
+
+    def stop(self, timeout: float = 30.0) -> int:
+        """SIGINT (as Ctrl-C does), then SIGKILL if it does not end; its exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        self._reader.join(timeout=2.0)
+        return self.proc.returncode
+
+    def kill(self) -> None:
+        """SIGKILL the process (and what it started in its session)."""
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
+
+
+class GraphProcess(_Process):
+    """``twomass launch ...`` as a user runs it."""
+
+    def __init__(self, args: list[str], env: dict[str, str], cwd: Path | None = None) -> None:
+        """Start ``twomass launch ARGS``."""
+        super().__init__([str(bin_dir() / "twomass"), "launch", *args], env, cwd)
+
+    def pid_of(self, node: str) -> int:
+        """The pid the launcher printed for ``node`` (e.g. /controller)."""
+        for line in self.lines:
+            if f"started {node} (" in line:
+                return int(line.rsplit("pid ", 1)[1].split(")")[0])
+        raise AssertionError(f"no pid printed for {node}:\n{self.output}")
+
+    def wait_connected(self, timeout: float = 120.0) -> None:
+        """Wait until the whole graph is connected and the run began."""
+        self.wait_for_line(" connected (", timeout)
+
+
+class NodeProcess(_Process):
+    """One node executable (``twomass-estimator``, ...) with its ``--ros-args``."""
+
+    def __init__(self, executable: str, ros_args: list[str], env: dict[str, str],
+                 cwd: Path | None = None) -> None:
+        """Start ``EXECUTABLE --ros-args ROS_ARGS``."""
+        exe = executable if os.sep in executable else str(bin_dir() / executable)
+        super().__init__([exe, "--ros-args", *ros_args], env, cwd)
