@@ -1,33 +1,30 @@
-"""Shared fixtures: an isolated DDS domain per test and the installed ``twomass`` CLI."""
+"""Shared fixtures: the installed ``twomass`` CLI; domains come from twomass_testing.
+
+The project's own pytest plug-in (``twomass_testing``, loaded by its entry point)
+gives every test its own DDS domain (``ros_domain``), graphs and nodes as real
+processes (``launch_graph``, ``start_node``) and the test's own rclpy node
+(``ros_client``). ``ros_env`` is the environment those processes get.
+"""
 
 from __future__ import annotations
 
-import itertools
 import os
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
+from twomass_testing.plugin import next_domain_id  # noqa: F401  (tests import it from here)
+
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-_DOMAINS = itertools.count((os.getpid() * 7) % 80 + 1)
-
-
-def next_domain_id() -> int:
-    """A ROS_DOMAIN_ID that no other test of this run uses (1..230)."""
-    return (next(_DOMAINS) - 1) % 230 + 1
 
 
 @pytest.fixture
-def ros_env(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
-    """Environment for node processes: loopback discovery and a domain of this test's own."""
-    dom = str(next_domain_id())
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv("ROS_DOMAIN_ID", dom)
-    yield dict(os.environ)
+def ros_env(ros_domain: int) -> dict[str, str]:
+    """Environment for node processes: loopback discovery and the test's own domain."""
+    return dict(os.environ)
 
 
 def run_cli(*args: str, env: dict[str, str] | None = None, timeout: float = 300,
