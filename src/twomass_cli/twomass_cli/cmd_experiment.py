@@ -1,4 +1,4 @@
-"""``twomass experiment fig8|fig10``: the closed-loop experiments of the paper's Figs. 8, 10."""
+"""``twomass experiment fig8|fig10|robustness``: closed-loop experiments and the plant sweep."""
 
 from __future__ import annotations
 
@@ -36,9 +36,79 @@ def _graph_runner(graph: str) -> Callable[[PlannedRun], str]:
     return run
 
 
-def _run(args: argparse.Namespace) -> int:
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(s.strip() for s in text.split(",") if s.strip())
+
+
+def _factors(text: str) -> tuple[float, ...]:
+    from twomass_common.errors import ConfigError
+
+    out = []
+    for s in _names(text):
+        try:
+            out.append(float(s))
+        except ValueError:
+            raise ConfigError(f"--factors {text}: {s!r} is not a number (expected a "
+                              "comma-separated list of numbers > 0, e.g. 0.5,1,2)") from None
+    return tuple(out)
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    from twomass_common.errors import ConfigError
     from twomass_sim import experiment as ex
 
+    if args.graph or args.sources is not None:
+        raise ConfigError(f"{'--graph' if args.graph else '--sources'}: not an option of "
+                          "robustness (expected --param, --factors, --estimators)")
+    out = Path(args.out)
+    points = ex.robustness_plan(
+        out, params=tuple(args.param or ("plant.T2",)),
+        factors=ex.ROBUST_FACTORS if args.factors is None else _factors(args.factors),
+        plant=args.plant, estimators=ex.ROBUST_ESTIMATORS if args.estimators is None
+        else _names(args.estimators), duration=args.duration)
+    ex.check_out(out)
+    metrics = {}
+    failed: list[str] = []
+    t0 = time.perf_counter()
+    for pt in points:
+        for r in (pt.open_loop, *pt.closed):
+            why = ex.run_offline(r)
+            if why:
+                failed.append(f"run {r.key} stopped: {why}")
+        metrics[pt.key] = ex.point_metrics(pt)
+        for est, m in metrics[pt.key].items():
+            print(f"robustness {pt.key} {est}: eq. 12 w2 {_num(m['eq12_w2'], '.3f')} %, ms "
+                  f"{_num(m['eq12_ms'], '.3f')} %; closed loop ITAE {_num(m['itae'], '.5f')}, "
+                  f"torsion RMS {_num(m['torsion_rms'], '.5f')} p.u."
+                  f"{'' if m['stable'] else ', UNSTABLE'}", flush=True)
+    ex.write_robustness_metrics(out, metrics)
+    ex.write_robustness_table(out, points, metrics, plant=args.plant)
+    plots = ex.write_robustness_plots(out, points, metrics)
+    runs = len(points) * (1 + len(points[0].closed))
+    print(f"robustness: {len(points)} points, {runs} runs (offline) in "
+          f"{time.perf_counter() - t0:.1f} s; {out / 'metrics.json'}, {out / 'table.md'}, "
+          f"{', '.join(p.name for p in plots)}; bags in {out / 'bags'}")
+    # A run that stopped is a finding of the sweep (unstable), not a failure of the command.
+    for line in failed:
+        print(f"twomass: note: {line}", file=sys.stderr)
+    return 0
+
+
+def _num(x: object, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from twomass_common.errors import ConfigError
+    from twomass_sim import experiment as ex
+
+    if args.figure == "robustness":
+        return _robustness(args)
+    extra = next((o for o, v in (("--param", args.param), ("--factors", args.factors),
+                                 ("--estimators", args.estimators)) if v is not None), None)
+    if extra:
+        raise ConfigError(f"{extra}: an option of robustness only (expected --sources or "
+                          f"--graph for {args.figure})")
     out = Path(args.out)
     sources = ex.SOURCES if args.sources is None else tuple(
         s.strip() for s in args.sources.split(",") if s.strip())
@@ -77,10 +147,13 @@ def _run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``experiment``."""
     p = sub.add_parser("experiment", help="the closed-loop experiments of the paper's "
-                       "Figs. 8 and 10: every feedback source, metrics, table and plots")
+                       "Figs. 8 and 10 (every feedback source) and the robustness sweep "
+                       "(estimators on a changed plant): metrics, table and plots")
     # Choices are checked by twomass_sim.experiment.plan: ``twomass --help`` stays quick.
-    p.add_argument("figure", metavar="fig8|fig10", help="fig8: scenario closed_loop, "
-                   "w0 = 40, xi = 0.7; fig10: scenarios rig_02 and rig_04, w0 = 45, xi = 1")
+    p.add_argument("figure", metavar="fig8|fig10|robustness", help="fig8: scenario "
+                   "closed_loop, w0 = 40, xi = 0.7; fig10: scenarios rig_02 and rig_04, "
+                   "w0 = 45, xi = 1; robustness: plant parameters scaled, estimators keep "
+                   "their nominal models (open loop on testing, closed loop on closed_loop)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="new (or empty) folder for bags/, metrics.json, table.md and PNGs")
     p.add_argument("--plant", default="rig", metavar="PRESET",
@@ -91,6 +164,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--graph", nargs="?", const="default", default=None, metavar="GRAPH",
                    help="run through the ROS node graph in lockstep (graph description, "
                    "default: default) instead of the offline simulator")
+    p.add_argument("--param", action="append", default=None, metavar="SECTION.NAME",
+                   help="robustness: plant parameter to sweep, repeatable, each in turn "
+                   "(default plant.T2; also plant.Tc, plant.eps, plant.ppr, plant.me_noise, "
+                   "plant.T1, the friction and plant.Tm)")
+    p.add_argument("--factors", default=None, metavar="F,F",
+                   help="robustness: factors on the preset's nominal value (default "
+                   "0.5,0.75,1,1.5,2)")
+    p.add_argument("--estimators", default=None, metavar="A,B",
+                   help="robustness: estimators (default kalman,kalman_adaptive,luenberger,"
+                   "nn_ff,nn_cf,nn_ff_opt,nn_ff_robust,nn_cf_robust)")
     example(p, "twomass experiment fig8 --out fig8/             # closed_loop, w0 = 40, xi = 0.7",
             "twomass experiment fig10 --out fig10/           # rig_02 and rig_04, w0 = 45, xi = 1",
             "twomass experiment fig8 --out fig8g/ --graph    # the same runs on the node graph",

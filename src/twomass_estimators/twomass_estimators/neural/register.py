@@ -1,8 +1,10 @@
-"""Entries of nn_ff, nn_cf, nn_ff_opt and linear; each loads one model file per target.
+"""Entries of nn_ff, nn_cf, nn_ff_opt, linear and the robust nets; one model file per target.
 
 ``preset`` picks the shipped set trained on that measurement preset (``ideal`` uses
 ``clean``'s: the same ideal sensors); ``model`` overrides it with a folder holding
-``<name>_w2.json`` and ``<name>_ms.json``, or with ``W2FILE,MSFILE``.
+``<name>_w2.json`` and ``<name>_ms.json``, or with ``W2FILE,MSFILE``. nn_ff_robust and
+nn_cf_robust have one set, ``rig_robust``, trained on rig measurements over randomised
+plants (docs/robustness.md); every preset uses it.
 """
 
 from __future__ import annotations
@@ -16,13 +18,14 @@ from twomass_estimators.base import Estimator
 from twomass_estimators.neural import modelfile
 from twomass_estimators.neural.infer import NeuralEstimator
 from twomass_estimators.neural.linear import LinearEstimator
+from twomass_estimators.neural.shipped import ROBUST, ROBUST_NAMES
 
 __all__ = ["MODELS_DIR", "NAMES", "PRESET_SETS", "create", "linear", "model_paths", "nn_cf",
-           "nn_ff", "nn_ff_opt"]
+           "nn_cf_robust", "nn_ff", "nn_ff_opt", "nn_ff_robust"]
 
 # Package data, found the same way in a checkout, a pip install and a colcon install.
 MODELS_DIR = Path(str(resources.files("twomass_estimators") / "models"))
-NAMES = ("nn_ff", "nn_cf", "nn_ff_opt", "linear")
+NAMES = ("nn_ff", "nn_cf", "nn_ff_opt", "linear")  # per preset; ROBUST_NAMES: one set
 # Measurement preset of a run -> shipped model set trained on those measurements.
 PRESET_SETS = {"rig": "rig", "clean": "clean", "ideal": "clean"}
 
@@ -42,7 +45,7 @@ def model_paths(name: str, *, preset: str = "rig", model: str | None = None) -> 
         if preset not in PRESET_SETS:
             raise ModelFileError(f"no shipped {name} models for preset {preset!r} "
                                  f"(expected one of: {', '.join(PRESET_SETS)})")
-        folder = MODELS_DIR / PRESET_SETS[preset]
+        folder = MODELS_DIR / (ROBUST if name in ROBUST_NAMES else PRESET_SETS[preset])
     return folder / f"{name}_w2.json", folder / f"{name}_ms.json"
 
 
@@ -74,3 +77,5 @@ nn_ff = _entry("nn_ff")
 nn_cf = _entry("nn_cf")
 nn_ff_opt = _entry("nn_ff_opt")
 linear = _entry("linear")
+nn_ff_robust = _entry("nn_ff_robust")
+nn_cf_robust = _entry("nn_cf_robust")

@@ -10,9 +10,14 @@ from dataclasses import dataclass, replace
 
 from twomass_estimators.neural.train import TrainConfig
 
-__all__ = ["CF", "PRESETS", "SHIPPED", "Recipe", "recipes"]
+__all__ = ["CF", "PRESETS", "ROBUST", "ROBUST_NAMES", "ROBUST_RANGES", "ROBUST_RUNS",
+           "ROBUST_SEED", "SHIPPED", "Recipe", "recipes", "robust_plants",
+           "robust_recipes"]
 
 PRESETS = ("clean", "rig")
+# The model set trained over randomised plants (docs/robustness.md).
+ROBUST = "rig_robust"
+ROBUST_NAMES = ("nn_ff_robust", "nn_cf_robust")
 
 
 @dataclass(frozen=True)
@@ -45,3 +50,47 @@ def recipes(preset: str) -> list[Recipe]:
         Recipe("linear", replace(base, arch="linear")),
         Recipe("nn_ff_opt", base, prune_from="nn_ff"),
     ]
+
+
+# Randomised plants of the robust set: factors of the rig's nominal value. T2 and Tc are
+# drawn log-uniformly (a halved and a doubled inertia are equally far from nominal), the
+# others uniformly; T2 is stratified over the runs so that both ends are always covered,
+# and the range reaches past the [0.5, 2]x that the set is judged on.
+ROBUST_RANGES: dict[str, tuple[float, float]] = {
+    "T2": (0.4, 2.5), "Tc": (0.85, 1.18), "eps": (0.5, 1.5),
+    "mf1_c": (0.5, 1.5), "mf1_v": (0.5, 1.5), "mf2_c": (0.5, 1.5), "mf2_v": (0.5, 1.5)}
+_LOG_DRAWN = ("T2", "Tc")
+ROBUST_RUNS = 8  # training runs: the nominal plant and ROBUST_RUNS - 1 drawn ones
+ROBUST_SEED = 7
+
+
+def robust_plants(runs: int = ROBUST_RUNS, seed: int = ROBUST_SEED) -> list[dict[str, float]]:
+    """The factors on the nominal plant of each robust training run (run 0 is nominal)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    drawn = runs - 1
+    # One stratum of log T2 per drawn run, in a shuffled order.
+    strata = rng.permutation(drawn)
+    out: list[dict[str, float]] = [{name: 1.0 for name in ROBUST_RANGES}]
+    for i in range(drawn):
+        f: dict[str, float] = {}
+        for name, (lo, hi) in ROBUST_RANGES.items():
+            u = (strata[i] + rng.random()) / drawn if name == "T2" else rng.random()
+            if name in _LOG_DRAWN:
+                f[name] = float(np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo))))
+            else:
+                f[name] = float(lo + u * (hi - lo))
+        out.append(f)
+    return out
+
+
+def robust_recipes() -> list[Recipe]:
+    """The estimators of the robust set: the rig's input designs, more hidden units.
+
+    With 3 hidden units (the nominal set's size) a network trained over the randomised
+    plants was about twice as far off at the nominal point as the nominal network: one
+    near-linear filter cannot fit every inertia. 8 units give it room to adapt.
+    """
+    return [Recipe("nn_ff_robust", replace(_RIG, hidden=8)),
+            Recipe("nn_cf_robust", replace(_RIG_CF, hidden=8))]

@@ -1,4 +1,4 @@
-"""Entries of ``kalman`` and ``luenberger`` (named by entry points in setup.py)."""
+"""Entries of ``kalman``, ``kalman_adaptive`` and ``luenberger`` (entry points in setup.py)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,15 @@ from typing import Any
 from twomass_common.config import load_yaml_mapping, override
 from twomass_estimators import registry
 from twomass_estimators.observers.kalman import KalmanConfig, KalmanEstimator
+from twomass_estimators.observers.kalman_adaptive import (
+    KalmanAdaptiveConfig,
+    KalmanAdaptiveEstimator,
+)
 from twomass_estimators.observers.linear import model_defaults
 from twomass_estimators.observers.luenberger import LuenbergerConfig, LuenbergerEstimator
 
-__all__ = ["KALMAN", "LUENBERGER", "kalman", "kalman_config", "luenberger", "luenberger_config"]
+__all__ = ["KALMAN", "KALMAN_ADAPTIVE", "LUENBERGER", "kalman", "kalman_adaptive",
+           "kalman_adaptive_config", "kalman_config", "luenberger", "luenberger_config"]
 
 # Tuned settings per plant preset, applied over the model defaults of that preset
 # (docs/estimators-model-based.md: how they were found). Presets not listed use the
@@ -21,6 +26,10 @@ _EXACT_W1_KALMAN = {"q_w1": 1e-12, "q_w2": 1e-5, "q_ms": 1e-6, "q_mL": 1e-2, "r"
 _EXACT_W1_POLES = {"p1": -135.0, "p2": -1500.0, "p3": -2300.0, "p4": -3500.0}
 KALMAN_TUNED: dict[str, dict[str, float]] = {"clean": _EXACT_W1_KALMAN,
                                              "ideal": _EXACT_W1_KALMAN}
+# The adaptive filter tracks T2 only where w1 is quantised enough to need a model at
+# all; with an exact w1 it takes the exact-sensor noise settings of the linear filter.
+KALMAN_ADAPTIVE_TUNED: dict[str, dict[str, float]] = {"clean": _EXACT_W1_KALMAN,
+                                                      "ideal": _EXACT_W1_KALMAN}
 LUENBERGER_TUNED: dict[str, dict[str, float]] = {"clean": _EXACT_W1_POLES,
                                                  "ideal": _EXACT_W1_POLES}
 
@@ -42,6 +51,14 @@ def kalman_config(preset: str = "rig", **options: Any) -> KalmanConfig:
     return cfg
 
 
+def kalman_adaptive_config(preset: str = "rig", **options: Any) -> KalmanAdaptiveConfig:
+    """The adaptive (T2-estimating) Kalman filter settings for a plant preset."""
+    values = {**model_defaults(preset), **KALMAN_ADAPTIVE_TUNED.get(preset, {}), **options}
+    cfg = override(KalmanAdaptiveConfig(), values, "kalman_adaptive")
+    cfg.check("kalman_adaptive")
+    return cfg
+
+
 def luenberger_config(preset: str = "rig", **options: Any) -> LuenbergerConfig:
     """The Luenberger observer settings for a plant preset, ``options`` overriding fields."""
     values = {**model_defaults(preset), **LUENBERGER_TUNED.get(preset, {}), **options}
@@ -56,6 +73,13 @@ def kalman(*, preset: str = "rig", model: str | None = None,
     return KalmanEstimator(kalman_config(preset, **_options("kalman", model, options)))
 
 
+def kalman_adaptive(*, preset: str = "rig", model: str | None = None,
+                    **options: Any) -> KalmanAdaptiveEstimator:
+    """Factory of ``kalman_adaptive``; ``model`` may name a YAML file of its config fields."""
+    return KalmanAdaptiveEstimator(
+        kalman_adaptive_config(preset, **_options("kalman_adaptive", model, options)))
+
+
 def luenberger(*, preset: str = "rig", model: str | None = None,
                **options: Any) -> LuenbergerEstimator:
     """Factory of ``luenberger``; ``model`` may name a YAML file of LuenbergerConfig fields."""
@@ -67,10 +91,16 @@ def _kalman_defaults(*, preset: str = "rig", model: str | None = None) -> Kalman
     return kalman_config(preset, **_options("kalman", model, {}))
 
 
+def _kalman_adaptive_defaults(*, preset: str = "rig",
+                              model: str | None = None) -> KalmanAdaptiveConfig:
+    return kalman_adaptive_config(preset, **_options("kalman_adaptive", model, {}))
+
+
 def _luenberger_defaults(*, preset: str = "rig",
                          model: str | None = None) -> LuenbergerConfig:
     return luenberger_config(preset, **_options("luenberger", model, {}))
 
 
 KALMAN = registry.Entry(kalman, config=_kalman_defaults)
+KALMAN_ADAPTIVE = registry.Entry(kalman_adaptive, config=_kalman_adaptive_defaults)
 LUENBERGER = registry.Entry(luenberger, config=_luenberger_defaults)
