@@ -61,6 +61,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except Exception as exc:
+        # A fault of ours, not of the input: one line, and the traceback on request.
+        if os.environ.get("TWOMASS_DEBUG"):
+            raise
+        print(f"twomass: internal error: {type(exc).__name__}: {exc} (run again with "
+              "TWOMASS_DEBUG=1 for the traceback, and report it)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -171,6 +171,14 @@ def run_nodes(factories: Sequence[Callable[[], SpinningNode]],
         return code
     except (ExternalShutdownException, KeyboardInterrupt):
         return 0
+    except Exception as exc:
+        # A fault of ours, not of the input: one line, and the traceback on request.
+        if os.environ.get("TWOMASS_DEBUG"):
+            raise
+        print(f"{prog}: internal error: {type(exc).__name__}: {exc} (run again with "
+              "TWOMASS_DEBUG=1 for the traceback, and report it)", file=sys.stderr,
+              flush=True)
+        return 1
     finally:
         for node in nodes:
             with contextlib.suppress(Exception):  # the context may be gone already
