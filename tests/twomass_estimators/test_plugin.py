@@ -111,8 +111,10 @@ def test_node_declares_the_plugins_config_as_parameters(site: Path, ros_env: dic
                            f"estimator:={NAME}", "-p", f"p1:={value}"], capture_output=True,
                           text=True, env=with_site(ros_env, site), timeout=120, check=False)
     assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "p1" in lines[0] and says in lines[0], lines
+    assert "Traceback" not in proc.stderr
+    # The node may log a refused configuration first; its exit line names the field.
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("twomass-estimator: error: ") and "p1" in last and says in last
 
 
 def test_launch_runs_the_plugin_node_and_feeds_it_back(site: Path, ros_env: dict[str, str],
