@@ -50,9 +50,10 @@ _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _NO_FEEDBACK = (0.0, 0.0)  # w2, ms passed on when nothing is fed back (k1 = k2 = 0)
 # feedback_timeout 0 picks these: in lockstep a wall-clock wait long enough for a busy
 # machine's hiccups, so a healthy run stays deterministic; in real time longer than the
-# worst scheduling gap seen on a loaded 2-core machine (~35 ms), short for a drive.
+# delivery lags seen between two topics of one sample on an overloaded 2-core machine
+# (above 0.1 s at a load of 12), still short against the drive's T1 = 0.2 s.
 LOCKSTEP_TIMEOUT = 2.0  # s of wall-clock time
-REALTIME_TIMEOUT_SAMPLES = 100
+REALTIME_TIMEOUT_SAMPLES = 250
 
 
 def _topic_of(source: str) -> str:

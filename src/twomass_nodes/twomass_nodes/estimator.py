@@ -118,8 +118,11 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self.follow_sample_time()
         self._run_seen = False
         self._next_run_check = 0.0
+        self._autostarting = autostart
         if autostart:
-            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            ok = self.trigger_configure() == TransitionCallbackReturn.SUCCESS
+            self._autostarting = False
+            if not ok:
                 raise ConfigError(self.last_error or f"estimator {self.kind}: configure "
                                   "failed")
             self.trigger_activate()
@@ -145,7 +148,8 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
                 latest = (t, w2, ms)
         except TwomassError as exc:
             self.last_error = str(exc)
-            self.get_logger().error(f"configure refused: {exc}")
+            if not self._autostarting:  # at start-up the node's one error line says it
+                self.get_logger().error(f"configure refused: {exc}")
             return TransitionCallbackReturn.FAILURE
         except Exception:
             self.last_error = traceback.format_exc().strip().splitlines()[-1]
