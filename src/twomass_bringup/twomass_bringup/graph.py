@@ -49,7 +49,7 @@ _RCLPY_PARAMS = ("use_sim_time", "start_type_description_service")
 # undeclared override itself too; this list lets a launch refuse it before any start.
 _NODE_PARAMS: dict[str, tuple[str, ...]] = {
     "twomass-plant": ("mode", "scenario", "preset", "rate", "keep_running", "timeout",
-                      "running"),
+                      "running", "command_timeout"),
     "twomass-reference": ("mode", "scenario", "Ts"),
     "twomass-controller": ("mode", "scenario", "feedback", "feedback_fallback",
                            "feedback_timeout"),

@@ -37,6 +37,13 @@ def check_options(rate: float, record: str | None) -> None:
             raise ConfigError(f"output bag '{record}': folder '{bag.parent}' is not writable")
 
 
+def _names(nodes: str | None) -> list[str] | None:
+    """``--nodes a,b`` as a list (None: every node of the graph)."""
+    if nodes is None:
+        return None
+    return [n.strip() for n in nodes.split(",") if n.strip()]
+
+
 def _run(args: argparse.Namespace) -> int:
     from twomass_bringup.launcher import run_graph
 
@@ -47,7 +54,8 @@ def _run(args: argparse.Namespace) -> int:
     with viewer_beside("127.0.0.1", args.view_port) if args.view else contextlib.nullcontext():
         res = run_graph(cfg, scenario=args.scenario, graph=args.graph, mode=args.mode,
                         rate=args.rate, record=args.record, keep_running=args.keep_running,
-                        storage=args.storage)
+                        storage=args.storage, nodes=_names(args.nodes), run_id=args.run_id,
+                        realtime_priority=args.realtime_priority, cpus=args.cpus)
     for name, d in sorted(res.diagnostics.items()):
         print(f"twomass launch: {name}: {d.get('ticks', '?')} periods, missed "
               f"{d.get('missed', '?')} ({float(d.get('missed_share', 0)) * 100:.2f} %), "
@@ -80,6 +88,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--graph", default="default", metavar="FILE",
                    help="graph description: a name in ros_ws/graphs or a YAML file "
                    "(default: default)")
+    p.add_argument("--nodes", metavar="NAME[,NAME...]",
+                   help="start only these nodes of the graph (names as in twomass node list, "
+                   "e.g. plant,reference); the others are started on other hosts with "
+                   "their own --nodes. The host with the plant coordinates the run "
+                   "(docs/hosts.md)")
+    p.add_argument("--run-id", metavar="ID",
+                   help="the run's id: the coordinating host uses it, a joining host refuses "
+                   "any other run (default: the coordinator makes one)")
+    p.add_argument("--realtime-priority", type=int, default=0, metavar="N",
+                   help="run the sample nodes with SCHED_FIFO priority N (1-99; default 0: "
+                   "normal scheduling)")
+    p.add_argument("--cpus", metavar="PLAN",
+                   help="pin the sample nodes to CPUs: auto (plant and reference on the "
+                   "first, controller and estimators on the second), none, or "
+                   "NAME=CPU,... with a node name or role")
     add_view_options(p)
     example(p, "twomass launch --scenario rig_02 --plant rig --feedback nn_ff_opt --record run3",
             "twomass launch --graph fast --scenario closed_loop --feedback nn_ff_opt",

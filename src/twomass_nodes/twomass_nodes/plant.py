@@ -7,6 +7,14 @@ equals ``twomass simulate`` sample for sample. ``rate`` paces it to a real-time 
 (0: as fast as the graph allows). Real-time: it advances every Ts of wall-clock time
 with the newest command it has (zero-order hold), like the rig's converter.
 
+Command watchdog (real time, like a drive's command timeout): once commands have
+arrived, ``command_timeout`` plant periods in a row without a fresh one (a command
+whose measurement is at most that many samples old) trip it: the torque reference
+ramps linearly from its held value to zero over ``RAMP_SAMPLES`` samples and stays
+there; the first fresh command resumes normal operation. Both are said on
+/twomass/events and /diagnostics. In lockstep the plant waits instead (determinism)
+and ends the run after ``timeout`` s, naming what is missing.
+
 The run begins when the parameter ``running`` becomes true (the launcher sets it once
 the graph is connected); after the scenario's last sample the node exits 0, unless
 ``keep_running`` holds the last reference and load and carries on.
@@ -14,22 +22,25 @@ the graph is connected); after the scenario's last sample the node exits 0, unle
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from twomass_bags.codec import JointStateCodec
 from twomass_common import scenarios, topics
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
-from twomass_nodes.qos import CLOCK_QOS
-from twomass_nodes.sample_node import SampleNode
+from twomass_nodes.qos import CLOCK_QOS, DIAGNOSTICS_QOS, EVENTS_QOS
+from twomass_nodes.sample_node import DIAGNOSTICS, SampleNode
 from twomass_nodes.wire import JointStateReader, clock_bytes
 from twomass_plant.params import PRESETS, preset
 from twomass_plant.plant import Plant
@@ -37,6 +48,9 @@ from twomass_plant.plant import Plant
 __all__ = ["PlantNode", "main"]
 
 ALONE_CHECK_PERIOD = 0.5  # s of wall-clock time between two looks for a second graph
+# Samples over which a tripped command watchdog takes the torque reference to zero: a
+# step to zero would excite the shaft's torsional mode as much as a step up.
+RAMP_SAMPLES = 10
 
 
 class PlantNode(SampleNode):
@@ -64,6 +78,11 @@ class PlantNode(SampleNode):
         self.timeout: float = declare_value(
             self, "timeout", 10.0, "lockstep: end with an error when the command of a "
             "sample has not arrived within this time", unit="s", lo=0.001)
+        self.command_timeout: int = declare_value(
+            self, "command_timeout", 10, "real-time command watchdog: after this many plant "
+            "periods without a fresh torque command, ramp the torque reference to zero "
+            f"over {RAMP_SAMPLES} samples until commands return (0: off)", unit="samples",
+            lo=0)
         self._start = bool(declare_value(
             self, "running", False, "set true to start the run (the launcher does so once "
             "every node is connected)"))
@@ -93,6 +112,20 @@ class PlantNode(SampleNode):
         self._meas = self.sample_publisher(topics.MEASUREMENT)
         self._state = self.sample_publisher(topics.STATE)
         self.raw_subscription(topics.COMMAND, self._on_command)
+        # The command watchdog (real time): arrivals counted in the callback, judged per step.
+        self._arrivals = 0
+        self._judged = 0
+        self._armed = False  # after the first fresh command: the start is no stall
+        self._quiet = 0  # plant steps in a row without a fresh command
+        self.tripped = False
+        self.trips = 0
+        self._ramp_from = 0.0
+        self._ramp_i = 0
+        # Real time only: in lockstep the plant waits for its command instead.
+        self._events = self.create_publisher(String, topics.EVENTS, EVENTS_QOS) \
+            if self.realtime else None
+        self._fault_diag = (self._diag or self.create_publisher(
+            DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)) if self.realtime else None
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         """Start on ``running: true``; re-anchor the pacing when ``rate`` changes."""
@@ -145,6 +178,7 @@ class PlantNode(SampleNode):
     def _on_command(self, raw: bytes) -> None:
         """The controller's me_ref; the join keeps the one for the current sample."""
         t_ns, v = self._cmd.read(raw)
+        self._arrivals += 1
         self.join.offer("me_ref", t_ns, v)
 
     def _on_sample_command(self, t_ns: int, v: dict[str, Values]) -> bool:
@@ -202,7 +236,18 @@ class PlantNode(SampleNode):
             self._advance(me_ref)
         elif self._pending is None and time.monotonic() - self._t_sent > self.timeout:
             self.finish(1, f"no {topics.COMMAND} for t = {self.k * self.Ts:.4f} s within "
-                        f"{self.timeout:g} s: is the controller (and its feedback) running?")
+                        f"{self.timeout:g} s: {self._stall_reason()}")
+
+    def _stall_reason(self) -> str:
+        """Which input of the loop is missing, as far as the plant can see."""
+        if not self.count_publishers(topics.COMMAND):
+            return (f"no node publishes {topics.COMMAND} (the controller is gone or cannot "
+                    "be reached)")
+        if not self.count_publishers(topics.REFERENCE):
+            return (f"the controller waits for {topics.REFERENCE}, which no node publishes "
+                    "(the reference node is gone or cannot be reached)")
+        return ("the controller is up but sent no command for this sample: it waits for "
+                "its feedback (state or estimate) or is stalled")
 
     def on_tick(self) -> None:
         """Real-time period: advance with the newest command, publish the new sample.
@@ -214,9 +259,59 @@ class PlantNode(SampleNode):
             self._publish_sample()
             return
         cmd = self.join.newest("me_ref")
-        if cmd is not None and math.isfinite(cmd[1][0]):
+        fresh = False
+        if cmd is not None and self._arrivals != self._judged:
+            self._judged = self._arrivals
+            # A command's stamp is the measurement it used; one that old is no command
+            # for now (a backlog delivered after a cut link).
+            lag = self.k - cmd[0] // self.Ts_ns
+            fresh = math.isfinite(cmd[1][0]) and lag <= max(self.command_timeout, 1)
+        if fresh and cmd is not None:
             self.me_ref = cmd[1][0]  # held until a newer one arrives (zero-order hold)
+            self._armed = True
+            if self.tripped:
+                self._watchdog_event(False)
+            self._quiet = 0
+        elif self._armed and self.command_timeout:
+            self._quiet += 1
+            if not self.tripped and self._quiet >= self.command_timeout:
+                self._ramp_from, self._ramp_i = self.me_ref, 0
+                self._watchdog_event(True)
+        if self.tripped:
+            self._ramp_i = min(self._ramp_i + 1 + self.skipped, RAMP_SAMPLES)
+            self.me_ref = self._ramp_from * (1.0 - self._ramp_i / RAMP_SAMPLES)
         self._advance(self.me_ref, 1 + self.skipped)
+
+    def _watchdog_event(self, trip: bool) -> None:
+        """Trip or resume: log it, publish it latched on /twomass/events and /diagnostics."""
+        t = self.k * self.Ts
+        if trip:
+            self.tripped = True
+            self.trips += 1
+            kind = "command_timeout"
+            reason = (f"no fresh {topics.COMMAND} for {self._quiet} periods (allowed "
+                      f"{self.command_timeout}): torque reference {self._ramp_from:.4f} p.u. "
+                      f"ramps to zero over {RAMP_SAMPLES} samples")
+            self.get_logger().warning(f"command watchdog tripped at t = {t:.4f} s: {reason}")
+        else:
+            self.tripped = False
+            kind = "command_resumed"
+            reason = f"fresh commands again after {self._quiet} periods without"
+            self.get_logger().info(f"command watchdog: resumed at t = {t:.4f} s ({reason})")
+        info = {"event": kind, "node": self.get_fully_qualified_name(), "t": t,
+                "periods": self._quiet, "trips": self.trips, "reason": reason}
+        if self._events is None or self._fault_diag is None:
+            return
+        self._events.publish(String(data=json.dumps(info, sort_keys=True)))
+        level = DiagnosticStatus.WARN if trip else DiagnosticStatus.OK
+        status = DiagnosticStatus(
+            level=level, name=self.get_fully_qualified_name(), hardware_id="twomass",
+            message=f"command watchdog {'tripped' if trip else 'resumed'}: {reason}",
+            values=[KeyValue(key="watchdog", value="tripped" if trip else "ok"),
+                    KeyValue(key="watchdog_trips", value=str(self.trips))])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._fault_diag.publish(msg)
 
 
 def main() -> None:

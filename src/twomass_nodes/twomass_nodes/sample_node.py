@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import os
+import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -29,11 +31,65 @@ from twomass_nodes.params import declare_value
 from twomass_nodes.qos import DIAGNOSTICS_QOS, LIVE_QOS, SAMPLE_QOS
 from twomass_nodes.timing import PeriodMonitor, PeriodSummary
 
-__all__ = ["DIAGNOSTICS", "MODES", "SampleNode", "spin_together", "summary_values"]
+__all__ = ["DIAGNOSTICS", "MODES", "SampleNode", "realtime_setup", "spin_together",
+           "summary_values"]
 
 MODES = ("lockstep", "realtime")
 DIAGNOSTICS = "/diagnostics"
 DIAG_PERIOD = 1.0  # s of wall-clock time between two reports
+# Set by the launcher (--realtime-priority, --cpus) for the sample node processes.
+ENV_PRIORITY = "TWOMASS_RT_PRIORITY"
+ENV_CPUS = "TWOMASS_CPUS"
+ENV_GC = "TWOMASS_GC"  # real time: "idle" (default) collects between periods, "auto" as usual
+# Real time: the collector runs only in idle time, when at least this much is left
+# before the next period (a young collection takes some tens of us here).
+IDLE_GC = 0.0003  # s
+
+
+def realtime_setup(environ: dict[str, str] | None = None) -> str:
+    """Apply SCHED_FIFO priority and CPU pinning from the environment to every thread.
+
+    Every thread: DDS makes its receive threads at rclpy.init, before this runs, and a
+    thread keeps the scheduling it was created with. Returns what was applied ("" if
+    nothing was asked); a refusal by the system is one line on stderr, and the node
+    runs on with normal scheduling.
+    """
+    env = os.environ if environ is None else environ
+    prio, cpus = env.get(ENV_PRIORITY, ""), env.get(ENV_CPUS, "")
+    done: list[str] = []
+    tids = [int(t) for t in os.listdir("/proc/self/task")] if (prio or cpus) else []
+    prog = os.path.basename(sys.argv[0]) or "twomass-node"
+    if cpus:
+        try:
+            want = {int(c) for c in cpus.split(",")}
+            for tid in tids:
+                with contextlib.suppress(ProcessLookupError):  # a thread that just ended
+                    os.sched_setaffinity(tid, want)
+            done.append(f"CPU {cpus}")
+        except (OSError, ValueError) as exc:
+            print(f"{prog}: CPU pinning {cpus} not applied ({exc}); running unpinned",
+                  file=sys.stderr, flush=True)
+    if prio:
+        try:
+            param = os.sched_param(int(prio))
+            for tid in tids:
+                with contextlib.suppress(ProcessLookupError):
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            done.append(f"SCHED_FIFO {prio}")
+        except (OSError, ValueError) as exc:
+            print(f"{prog}: real-time priority {prio} not applied ({exc}); running with "
+                  "normal scheduling", file=sys.stderr, flush=True)
+    return ", ".join(done)
+
+
+def _idle_collect() -> bool:
+    """A collection of the generations due, as the automatic collector would pick them."""
+    count, limit = gc.get_count(), gc.get_threshold()
+    if count[0] < limit[0]:
+        return False
+    gen = 2 if count[2] >= limit[2] else 1 if count[1] >= limit[1] else 0
+    gc.collect(gen)
+    return True
 
 
 def summary_values(s: PeriodSummary, Ts: float) -> list[KeyValue]:
@@ -218,11 +274,20 @@ def spin_together(nodes: Sequence[SampleNode], executor: Executor) -> int:
     # only look at what the run allocates.
     gc.collect()
     gc.freeze()
+    applied = realtime_setup()
+    if applied:
+        nodes[0].get_logger().info(f"scheduling: {applied}")
+    # Real time: no collection inside a period; the loop collects in idle time instead.
+    realtime = any(n.realtime for n in nodes) and os.environ.get(ENV_GC, "idle") != "auto"
+    if realtime:
+        gc.disable()
     while all(n.exit_code is None for n in nodes):
         now = time.perf_counter()
         timeout = min(n.due_work(now) for n in nodes)
         if timeout <= 0.0:
             continue
+        if realtime and timeout >= IDLE_GC and _idle_collect():
+            continue  # the collection took part of the idle time: look at the clock again
         executor.spin_once(timeout_sec=timeout)
         for n in nodes:
             n.poll()
