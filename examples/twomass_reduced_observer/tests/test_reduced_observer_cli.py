@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pytest
 from twomass_reduced_observer.register import reduced_observer
 
 from twomass_bags.bagio import read_run, sample_table
@@ -53,3 +56,29 @@ def test_feedback_keeps_the_closed_loop_stable(installed: dict[str, str],
     assert np.max(np.abs(cols["w2"][tail] - cols["w_ref"][tail])) < 0.01
     assert np.std(cols["ms"][tail]) < 0.01
     assert np.max(np.abs(cols["ms"])) < 1.0
+
+
+def test_swapped_in_on_a_running_graph(installed: dict[str, str], launch_graph: Any,
+                                       ros_client: Any, monkeypatch: pytest.MonkeyPatch,
+                                       ) -> None:
+    """With the plug-in installed, ``twomass estimator start`` brings it into a running
+    graph and the controller takes it as its feedback through SetParameters, at a sample
+    boundary (the twomass_testing fixtures start the graph and watch the streams)."""
+    from twomass_common import topics
+
+    monkeypatch.setenv("PYTHONPATH", installed["PYTHONPATH"])
+    launch_graph("--scenario", "closed_loop", "--plant", "rig", "--rate", "1",
+                 "--keep-running")
+    env = dict(os.environ)
+    start = subprocess.run([str(BIN / "twomass"), "estimator", "start", "reduced_observer"],
+                           env=env, capture_output=True, text=True, timeout=120)
+    assert start.returncode == 0, start.stderr
+    cmd = ros_client.record(topics.COMMAND, topics.COMMAND_NAMES)
+    assert ros_client.set_parameters("/controller", {"feedback": "reduced_observer"}) == [
+        (True, "")]
+    ros_client.wait_for(cmd, lambda s: len(s) > 0 and s.frame_ids[-1] == "reduced_observer",
+                        30.0, "commands fed by reduced_observer")
+    frames = cmd.frame_ids
+    i = frames.index("reduced_observer")
+    assert set(frames[:i]) <= {"true"} and set(frames[i:]) == {"reduced_observer"}
+    assert (np.diff(cmd.t_ns) == 1_000_000).all()
