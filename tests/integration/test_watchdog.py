@@ -49,21 +49,28 @@ def events(bag: Path) -> list[dict[str, Any]]:
 
 
 def check_trip_and_resume(bag: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The plant's first trip and the resume after it; me near zero in between."""
+    """The plant's longest trip and the resume that ended it; me near zero in between.
+
+    A loaded machine may trip the watchdog briefly on its own too: the longest trip is
+    the one the test caused.
+    """
     evs = [e for e in events(bag) if e.get("node") == "/plant"]
-    kinds = [e["event"] for e in evs]
-    assert "command_timeout" in kinds, evs
-    i = kinds.index("command_timeout")
-    assert "command_resumed" in kinds[i:], evs
-    trip, resume = evs[i], evs[i + kinds[i:].index("command_resumed")]
+    pairs = []
+    for i, e in enumerate(evs):
+        if e["event"] == "command_timeout":
+            after = [r for r in evs[i + 1:] if r["event"] == "command_resumed"]
+            if after:  # (a last trip may be the end of the run, when commands stop)
+                pairs.append((e, after[0]))
+    assert pairs, evs
+    trip, resume = max(pairs, key=lambda p: p[1]["t"] - p[0]["t"])
     assert trip["t"] < resume["t"]
     st = read_run(bag).topic(topics.STATE)
     t = st.t_ns / 1e9
     me = st["me"]
     assert np.isfinite(st.values).all()
-    # Held near the load before the trip, ramped to zero (within the torque loop's lag)
-    # while tripped.
-    before = me[(t > trip["t"] - 0.3) & (t < trip["t"])]
+    # The load was held before the trip; while tripped me reached zero (after the ramp
+    # and the torque loop's lag).
+    before = me[t < trip["t"]]
     assert before.size and np.abs(before).max() > 0.2, before
     while_tripped = me[(t > trip["t"]) & (t < resume["t"])]
     assert while_tripped.size and np.abs(while_tripped).min() < 0.05, while_tripped

@@ -11,7 +11,9 @@ Command watchdog (real time, like a drive's command timeout): once commands have
 arrived, ``command_timeout`` plant periods in a row without a fresh one (a command
 whose measurement is at most that many samples old) trip it: the torque reference
 ramps linearly from its held value to zero over ``RAMP_SAMPLES`` samples and stays
-there; the first fresh command resumes normal operation. Both are said on
+there; the first fresh command resumes normal operation. Fresh means: stamped with one
+of the plant's last ``command_timeout`` published measurements (counted in the plant's
+own steps, so a late plant step does not make the controller look late). Both are said on
 /twomass/events and /diagnostics. In lockstep the plant waits instead (determinism)
 and ends the run after ``timeout`` s, naming what is missing.
 
@@ -26,6 +28,7 @@ import json
 import math
 import sys
 import time
+from collections import deque
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -117,6 +120,8 @@ class PlantNode(SampleNode):
         self._judged = 0
         self._armed = False  # after the first fresh command: the start is no stall
         self._quiet = 0  # plant steps in a row without a fresh command
+        # Stamps of the last measurements published: a command stamped older is stale.
+        self._recent: deque[int] = deque(maxlen=max(self.command_timeout, 1))
         self.tripped = False
         self.trips = 0
         self._ramp_from = 0.0
@@ -160,6 +165,7 @@ class PlantNode(SampleNode):
         self._state.publish(self._state_codec.encode_one(  # type: ignore[arg-type]
             t_ns, tuple(float(v) for v in st)))
         self._t_sent = time.monotonic()
+        self._recent.append(t_ns)
 
     def _advance(self, me_ref: float, periods: int = 1) -> None:
         """Apply me_ref over ``periods`` periods, then publish the sample reached."""
@@ -262,10 +268,10 @@ class PlantNode(SampleNode):
         fresh = False
         if cmd is not None and self._arrivals != self._judged:
             self._judged = self._arrivals
-            # A command's stamp is the measurement it used; one that old is no command
-            # for now (a backlog delivered after a cut link).
-            lag = self.k - cmd[0] // self.Ts_ns
-            fresh = math.isfinite(cmd[1][0]) and lag <= max(self.command_timeout, 1)
+            # A command's stamp is the measurement it used; one older than the last few
+            # published is no command for now (a backlog delivered after a cut link).
+            fresh = math.isfinite(cmd[1][0]) and bool(self._recent) and \
+                cmd[0] >= self._recent[0]
         if fresh and cmd is not None:
             self.me_ref = cmd[1][0]  # held until a newer one arrives (zero-order hold)
             self._armed = True
