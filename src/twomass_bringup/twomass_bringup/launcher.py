@@ -965,7 +965,11 @@ def _started_before(fqn: str, started_us: int) -> bool:
     name = fqn.rsplit("/", 1)[-1]
     if not name.startswith(LAUNCHER_PREFIX):
         return False
-    stamp = name[len(LAUNCHER_PREFIX):].split("_", 1)[0]
+    stamp, _, pid = name[len(LAUNCHER_PREFIX):].partition("_")
+    if pid == str(os.getpid()):
+        # An earlier run of this same process (run_graph returns only once a run is
+        # over), whose departure discovery has not passed on yet.
+        return False
     return not stamp.isdigit() or int(stamp) < started_us
 
 
