@@ -337,3 +337,38 @@ def test_view_port_in_use_is_one_line(view_env: dict[str, str]) -> None:
     assert res.returncode == 2, res.stdout + res.stderr
     assert f"--port {port}: cannot listen on 127.0.0.1:{port}" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def _leaves(node: Any) -> list[str]:
+    """Panel ids of a layout's split tree."""
+    if isinstance(node, str):
+        return [node]
+    return _leaves(node["first"]) + _leaves(node["second"])
+
+
+def test_shipped_layout_names_the_contracts_signals() -> None:
+    """docs/foxglove-layout.json: every panel of the tree is configured, and every plotted
+    path reads the signal its label names at its index in the topic contract."""
+    from tests.conftest import REPO
+
+    layout = json.loads((REPO / "docs" / "foxglove-layout.json").read_text())
+    assert set(layout) >= {"configById", "layout", "globalVariables", "userNodes"}
+    assert sorted(_leaves(layout["layout"])) == sorted(layout["configById"])
+    names = {topics.REFERENCE: topics.REFERENCE_NAMES, topics.STATE: topics.STATE_NAMES,
+             topics.COMMAND: topics.COMMAND_NAMES}
+    plotted = []
+    for pid, cfg in layout["configById"].items():
+        if not pid.startswith("Plot!"):
+            continue
+        for p in cfg["paths"]:
+            topic, field = p["value"].split(".", 1)
+            assert field.startswith("position[") and field.endswith("]"), p["value"]
+            i = int(field[len("position["):-1])
+            signal = p["label"].split()[0]
+            known = names.get(topic) or (topics.ESTIMATE_NAMES
+                                         if topics.estimator_of(topic) else ())
+            assert i < len(known) and known[i] == signal, f"{p['value']} is not {signal}"
+            plotted.append(signal)
+    assert {"w_ref", "w1", "w2", "ms", "me_ref"} <= set(plotted)
+    feedback = layout["configById"]["StateTransitions!feedback"]["paths"][0]["value"]
+    assert feedback == f"{topics.COMMAND}.header.frame_id"

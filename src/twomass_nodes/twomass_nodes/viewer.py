@@ -5,8 +5,9 @@ ros2msg schema (the full message definition) and forwarded as the CDR bytes rece
 never re-encoded. Topics that appear later (an estimator started while the graph runs)
 are found again every ``discovery_period``. A topic is subscribed on the ROS side only
 while a Foxglove client subscribes to its channel, and then best-effort: a reader that
-acknowledges nothing cannot make a reliable writer wait, so the rig runs as fast with
-the viewer as without it (docs/view.md).
+acknowledges nothing cannot make a reliable writer wait. Its samples are not handed to
+a callback one by one: they collect in the reader's history and are taken in batches
+every ``_DRAIN`` s, so a sample costs the viewer no executor wake-up (docs/view.md).
 
 Log time of a message: the ``header.stamp`` of stamped types (t_k in lockstep, so the
 plots run on the rig's time), else the last stamp seen. A new run on
@@ -46,8 +47,8 @@ __all__ = ["VIEW_QOS", "ViewerNode", "forwarded", "main", "message_definition"]
 
 # Best effort: the writer neither waits for nor resends to this reader, whatever it does.
 # Volatile: no history handed over on a subscribe (a viewer shows what happens now). The
-# depth only bounds what queues here while the process is busy; the oldest goes first.
-VIEW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# depth holds what arrives between two batches (1 s at 1 kHz); beyond it the oldest goes.
+VIEW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
 _PREFIX = "/twomass/"
@@ -58,6 +59,7 @@ _STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock
 _STAMP = struct.Struct("<iI")
 _SINK_POLL = 0.1  # s between two looks at which channels a client subscribes to
 _PENDING_MAX = 100  # unstamped messages held until the first stamp
+_DRAIN = 0.02  # s between two batches taken from the readers
 
 
 def forwarded(topic: str) -> bool:
@@ -91,6 +93,7 @@ class _Forward:
     cls: Any
     channel: foxglove.Channel
     sub: Any = None
+    forward: Callable[[bytes], None] | None = None
 
 
 class ViewerNode(Node):
@@ -124,14 +127,21 @@ class ViewerNode(Node):
         self._pending: list[tuple[foxglove.Channel, bytes]] = []
         self._run_id: str | None = None
         self._run_info_sub: Any = None
+        # The readers of forwarded topics live on a node no executor serves: DDS keeps
+        # their samples until a batch takes them (the executor would wake per sample).
+        self._tap = rclpy.create_node(f"{self.get_name()}_tap", context=self.context,
+                                      use_global_arguments=False, enable_rosout=False,
+                                      start_parameter_services=False)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery, self._discover, clock=steady)
         self.create_timer(_SINK_POLL, self._follow_clients, clock=steady)
+        self.create_timer(_DRAIN, self._drain, clock=steady)
         self._discover()
 
     def close(self) -> None:
         """Stop the WebSocket server (clients see the connection close)."""
         self.server.stop()
+        self._tap.destroy_node()
 
     # -- topics -----------------------------------------------------------------------
 
@@ -174,11 +184,22 @@ class ViewerNode(Node):
                 continue
             wanted = fw.channel.has_sinks()
             if wanted and fw.sub is None:
-                fw.sub = self.create_subscription(
-                    fw.cls, fw.topic, self._forwarder(fw), VIEW_QOS, raw=True)
+                fw.forward = self._forwarder(fw)
+                fw.sub = self._tap.create_subscription(fw.cls, fw.topic, _never, VIEW_QOS,
+                                                       raw=True)
             elif not wanted and fw.sub is not None:
-                self.destroy_subscription(fw.sub)
+                self._tap.destroy_subscription(fw.sub)
                 fw.sub = None
+
+    def _drain(self) -> None:
+        """Take every sample the readers hold and log it, topic by topic."""
+        for fw in self._forwards.values():
+            sub, forward = fw.sub, fw.forward
+            if sub is None or forward is None:
+                continue
+            with sub.handle:
+                while (taken := sub.handle.take_message(fw.cls, True)) is not None:
+                    forward(taken[0])
 
     # -- messages ---------------------------------------------------------------------
 
@@ -222,6 +243,10 @@ class ViewerNode(Node):
         self._run_id = run_id
         if channel.has_sinks():
             self._log_unstamped(channel, raw)
+
+
+def _never(_raw: bytes) -> None:
+    """Callback of the tap's readers: no executor serves them, so it never runs."""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
