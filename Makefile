@@ -1,5 +1,7 @@
 # Two commands for a fresh machine: `make demo` and `make test`.
-# Both create .venv when it is missing (about 3 minutes: torch is large).
+# Both create .venv when it is missing (about 3 minutes: torch is large). The
+# requirements are not byte-compiled at install (--no-compile): Python compiles what
+# it imports, once, and most of torch's files are never imported here.
 
 PYTHON ?= python3.11
 VENV := .venv
@@ -17,7 +19,7 @@ venv: $(STAMP)
 $(STAMP): requirements.txt requirements-dev.txt $(foreach p,$(PKGS),src/$(p)/pyproject.toml src/$(p)/setup.py) $(wildcard src/*/*/csrc/*.c)
 	@cc --version >/dev/null 2>&1 || { echo "make: no C compiler: the plant and controller kernels are C; install one (Debian/Ubuntu: sudo apt-get install build-essential; Fedora: sudo dnf install gcc make), then run make again" >&2; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --disable-pip-version-check -r requirements.txt -r requirements-dev.txt
+	$(BIN)/python -m pip install -q --disable-pip-version-check --no-compile -r requirements.txt -r requirements-dev.txt
 	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --config-settings editable_mode=compat $(foreach p,$(PKGS),-e src/$(p))
 	touch $(STAMP)
 

@@ -20,7 +20,7 @@ ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
 # their own: a change of the sources does not download torch again.
 COPY requirements.txt requirements-dev.txt ./
 RUN python3.11 -m venv .venv \
- && .venv/bin/python -m pip install -q --disable-pip-version-check -r requirements.txt -r requirements-dev.txt
+ && .venv/bin/python -m pip install -q --disable-pip-version-check --no-compile -r requirements.txt -r requirements-dev.txt
 
 COPY . .
 # The packages, editable, by the same target as on a fresh machine (requirements are met).
