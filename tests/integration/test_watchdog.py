@@ -48,16 +48,18 @@ def events(bag: Path) -> list[dict[str, Any]]:
         reader.close()
 
 
-def check_trip_and_resume(bag: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The plant's longest trip and the resume that ended it; me near zero in between.
+def check_trip_and_resume(bag: Path, after_s: float = 0.3) -> tuple[dict[str, Any],
+                                                                     dict[str, Any]]:
+    """The plant's longest trip after ``after_s`` and its resume; me near zero in between.
 
-    A loaded machine may trip the watchdog briefly on its own too: the longest trip is
-    the one the test caused.
+    A loaded machine may trip the watchdog briefly on its own too (at the start above
+    all, when the processes are still warming up): the longest trip once the load is
+    held is the one the test caused.
     """
     evs = [e for e in events(bag) if e.get("node") == "/plant"]
     pairs = []
     for i, e in enumerate(evs):
-        if e["event"] == "command_timeout":
+        if e["event"] == "command_timeout" and e["t"] > after_s:
             after = [r for r in evs[i + 1:] if r["event"] == "command_resumed"]
             if after:  # (a last trip may be the end of the run, when commands stop)
                 pairs.append((e, after[0]))
