@@ -71,8 +71,9 @@ services:
     <<: *node
     # The launcher's coordination without starting nodes of its own: wait until every
     # node of the graph is up, then start the run by setting the plant's `running`.
-    # TODO (docs/docker.md): `twomass launch --nodes ""` (multi-host launch) will do this,
-    # and also check every connection, publish /twomass/run_info and watch the run.
+    # TODO (docs/docker.md): one `twomass launch --nodes NAME` per service instead, the
+    # plant's coordinating: it checks every connection, publishes /twomass/run_info and
+    # watches the run.
     depends_on: [plant, reference, controller, estimator_nn_ff_opt, estimator_kalman,
                  recorder]
     command:
