@@ -18,14 +18,17 @@ from twomass_estimators.base import Estimator
 from twomass_estimators.neural import modelfile
 from twomass_estimators.neural.infer import NeuralEstimator
 from twomass_estimators.neural.linear import LinearEstimator
-from twomass_estimators.neural.shipped import ROBUST, ROBUST_NAMES
 
-__all__ = ["MODELS_DIR", "NAMES", "PRESET_SETS", "create", "linear", "model_paths", "nn_cf",
-           "nn_cf_robust", "nn_ff", "nn_ff_opt", "nn_ff_robust"]
+__all__ = ["MODELS_DIR", "NAMES", "PRESET_SETS", "ROBUST", "ROBUST_NAMES", "create", "linear",
+           "model_paths", "nn_cf", "nn_cf_robust", "nn_ff", "nn_ff_opt", "nn_ff_robust"]
 
 # Package data, found the same way in a checkout, a pip install and a colcon install.
 MODELS_DIR = Path(str(resources.files("twomass_estimators") / "models"))
-NAMES = ("nn_ff", "nn_cf", "nn_ff_opt", "linear")  # per preset; ROBUST_NAMES: one set
+NAMES = ("nn_ff", "nn_cf", "nn_ff_opt", "linear")  # one set per preset
+# Trained over randomised plants (shipped.robust_plants): one set, rig measurements.
+# Here, not in shipped, so that loading a network never imports torch.
+ROBUST = "rig_robust"
+ROBUST_NAMES = ("nn_ff_robust", "nn_cf_robust")
 # Measurement preset of a run -> shipped model set trained on those measurements.
 PRESET_SETS = {"rig": "rig", "clean": "clean", "ideal": "clean"}
 

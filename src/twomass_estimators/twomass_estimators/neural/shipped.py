@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from twomass_estimators.neural.register import ROBUST, ROBUST_NAMES
 from twomass_estimators.neural.train import TrainConfig
 
 __all__ = ["CF", "PRESETS", "ROBUST", "ROBUST_NAMES", "ROBUST_RANGES", "ROBUST_RUNS",
@@ -15,9 +16,7 @@ __all__ = ["CF", "PRESETS", "ROBUST", "ROBUST_NAMES", "ROBUST_RANGES", "ROBUST_R
            "robust_recipes"]
 
 PRESETS = ("clean", "rig")
-# The model set trained over randomised plants (docs/robustness.md).
-ROBUST = "rig_robust"
-ROBUST_NAMES = ("nn_ff_robust", "nn_cf_robust")
+# ROBUST, ROBUST_NAMES: the model set trained over randomised plants (docs/robustness.md).
 
 
 @dataclass(frozen=True)

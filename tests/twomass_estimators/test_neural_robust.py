@@ -1,0 +1,51 @@
+"""The rig_robust set: nn_ff_robust and nn_cf_robust load, step, and say how they were made."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from tests.twomass_estimators.neural_helpers import make_bag
+from twomass_estimators import registry
+from twomass_estimators.base import run_open_loop
+from twomass_estimators.evaluation.metrics import eq12
+from twomass_estimators.neural.dataset import load_runs
+from twomass_estimators.neural.register import MODELS_DIR, ROBUST_NAMES, model_paths
+from twomass_estimators.neural.shipped import ROBUST_RANGES, robust_plants
+
+
+@pytest.mark.parametrize("name", ROBUST_NAMES)
+def test_robust_networks_load_and_estimate_a_short_run(tmp_path: Path, name: str) -> None:
+    """Registered, built from the rig_robust files for any preset, finite and close on a run."""
+    assert name in registry.available()
+    assert model_paths(name, preset="clean") == model_paths(name, preset="rig")
+    assert model_paths(name)[0].parent == MODELS_DIR / "rig_robust"
+    est = registry.create(name, preset="rig")
+    assert est.name == name and est.connections is not None and est.connections > 55
+    run = load_runs([make_bag(tmp_path, preset="rig")])[0]
+    w2_hat, ms_hat = run_open_loop(est, run.w1, run.me)
+    assert eq12(run.w2, w2_hat)["eq12_percent"] < 1.5
+    assert eq12(run.ms, ms_hat)["eq12_percent"] < 2.0
+    est.reset()
+    assert all(math.isfinite(v) for v in est.step(0.1, 0.2))
+
+
+@pytest.mark.parametrize("name", ROBUST_NAMES)
+def test_robust_model_files_record_the_randomised_plants(name: str) -> None:
+    """Each file names its set, the drawn plants (within the stated ranges) and test figures."""
+    for path in model_paths(name):
+        doc = json.loads(path.read_text())
+        t = doc["training"]
+        assert t["set"] == "rig_robust" and t["name"] == name
+        runs = t["randomised_plants"]["runs"]
+        assert runs == robust_plants(len(runs), t["randomised_plants"]["seed"])
+        assert runs[0] == {k: 1.0 for k in ROBUST_RANGES}
+        lo, hi = ROBUST_RANGES["T2"]
+        assert all(lo <= r["T2"] <= hi for r in runs)
+        assert min(r["T2"] for r in runs) < 0.55 and max(r["T2"] for r in runs) > 2.0
+        assert len(t["bags"]) == len(runs)
+        for key in ("test", "test_T2x0.5", "test_T2x2"):
+            assert 0 < doc["metrics"][key]["eq12_percent"] < 2.0
