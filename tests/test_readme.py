@@ -1,0 +1,162 @@
+"""The README's command examples run, in order, from an empty folder, as a user runs them.
+
+Each ```sh block of README.md is a sequence of command lines, run with bash in one fresh
+temporary folder with the venv's ``bin`` first on PATH and a ROS_DOMAIN_ID of this
+test's own. Two kinds of line keep running until stopped, as a user stops them with
+Ctrl-C: a ``twomass launch ... --keep-running`` (started in the background; the lines
+after it in its block run against that graph) and ``twomass bag record`` (recorded in
+the background until its block ends). Only for speed, some lines get extra options
+that shorten the work but not what is run (``SHORTER``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO, next_domain_id
+
+README = REPO / "README.md"
+BIN = Path(sys.executable).parent
+# (start of a command line, options appended) so that the suite stays minutes long.
+SHORTER = (
+    ("twomass train ", "--restarts 1 --epochs 40"),
+    ("twomass prune ", "--epochs 40 --tries 1"),
+    ("twomass experiment ", "--duration 0.5 --sources true,none,nn_ff_opt"),
+    ("twomass bench estimators", "--samples 500 --repeats 1"),
+)
+
+
+def sh_blocks(text: str) -> list[list[str]]:
+    """The command lines of every ```sh block (continuation lines joined, comments kept)."""
+    blocks = []
+    for body in re.findall(r"^```sh\n(.*?)^```", text, re.S | re.M):
+        lines: list[str] = []
+        for raw in body.replace("\\\n", " ").splitlines():
+            line = raw.strip()
+            if line and not line.startswith("#"):
+                lines.append(line)
+        blocks.append(lines)
+    return blocks
+
+
+def shortened(line: str) -> str:
+    """``line`` with the options of SHORTER added before its comment."""
+    cmd, hash_, comment = line.partition(" #")
+    for start, extra in SHORTER:
+        if cmd.startswith(start):
+            cmd = f"{cmd.rstrip()} {extra}"
+    if " --view" in cmd and "--view-port" not in cmd:
+        # A port of its own: another test may hold the default one right now.
+        cmd = f"{cmd.rstrip()} --view-port 0"
+    return f"{cmd}  {hash_}{comment}" if hash_ else cmd
+
+
+class Background:
+    """A command that runs until stopped (SIGINT, as Ctrl-C), with its output kept."""
+
+    def __init__(self, line: str, cwd: Path, env: dict[str, str]):
+        self.line = line
+        self.proc = subprocess.Popen(["bash", "-c", f"exec {line.split(' #')[0]}"], cwd=cwd,
+                                     env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)
+        self.out: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.out.append(line)
+
+    def wait_for(self, text: str, timeout: float) -> None:
+        """Until ``text`` appears in its output; fails if it ends or the time is up."""
+        end = time.monotonic() + timeout
+        while not any(text in x for x in self.out):
+            assert self.proc.poll() is None, f"{self.line} ended:\n{''.join(self.out)}"
+            assert time.monotonic() < end, f"{self.line}: no {text!r}:\n{''.join(self.out)}"
+            time.sleep(0.2)
+
+    def stop(self) -> int:
+        """Ctrl-C, and its exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            code = self.proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            code = self.proc.wait()
+        self._reader.join(timeout=5)
+        return code
+
+
+def test_readme_blocks_are_found() -> None:
+    """The README has the daily verbs in ```sh blocks (the parser sees them)."""
+    lines = [x for b in sh_blocks(README.read_text()) for x in b]
+    for verb in ("twomass simulate", "twomass launch", "twomass bag record", "twomass bag play",
+                 "twomass bag info", "twomass train", "twomass prune", "twomass evaluate",
+                 "twomass use", "twomass estimator list", "twomass estimator start",
+                 "twomass estimator stop", "twomass estimator reload", "twomass experiment fig8",
+                 "twomass experiment fig10", "twomass report"):
+        assert any(x.startswith(verb) for x in lines), verb
+    assert shortened("twomass train --bag b --out m.json  # x") == \
+        "twomass train --bag b --out m.json --restarts 1 --epochs 40   # x"
+
+
+def test_readme_links_and_documentation_list() -> None:
+    """Every linked file exists, and the documentation list names every docs/*.md page."""
+    text = README.read_text()
+    for target in re.findall(r"\]\(([^)#]+)\)", text):
+        if not target.startswith(("http://", "https://")):
+            assert (REPO / target).exists(), target
+    tracked = subprocess.run(["git", "ls-files", "docs/*.md"], cwd=REPO, capture_output=True,
+                             text=True, check=True).stdout.split()
+    for page in tracked:
+        assert f"]({page})" in text, f"README's documentation list lacks {page}"
+
+
+@pytest.mark.timeout(3600)
+def test_readme_examples_run(tmp_path: Path) -> None:
+    """Every command line of the README's ```sh blocks exits 0, in order, in an empty folder."""
+    env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(next_domain_id()))
+    for block in sh_blocks(README.read_text()):
+        graph: Background | None = None
+        recorders: list[Background] = []
+        try:
+            for line in block:
+                if "--keep-running" in line:
+                    graph = Background(line, tmp_path, env)
+                    graph.wait_for("connected", timeout=300)
+                    continue
+                if line.startswith("twomass bag record"):
+                    rec = Background(line, tmp_path, env)
+                    recorders.append(rec)
+                    rec.wait_for("recording /twomass/measurement", timeout=300)
+                    time.sleep(1.0)  # some samples into the bag
+                    continue
+                cmd = shortened(line)
+                proc = subprocess.run(["bash", "-c", cmd], cwd=tmp_path, env=env,
+                                      capture_output=True, text=True, timeout=1500)
+                assert proc.returncode == 0, (f"README line failed ({proc.returncode}): "
+                                              f"{cmd}\n{proc.stdout[-2000:]}\n"
+                                              f"{proc.stderr[-3000:]}")
+        finally:
+            codes = [(r.line, r.stop(), "".join(r.out)) for r in recorders]
+            if graph is not None:
+                code = graph.stop()
+                assert code == 0, f"{graph.line} ended with {code}:\n{''.join(graph.out)}"
+        for line, code, out in codes:
+            assert code == 0, f"{line} ended with {code}:\n{out}"
+    # What the examples say they make.
+    for made in ("run1", "run2", "run3", "run4", "run1.csv", "ff_w2_opt.json",
+                 "eval/metrics.json", "fig8/table.md", "fig10/table.md", "report/report.html"):
+        assert (tmp_path / made).exists(), made
