@@ -392,7 +392,14 @@ def make_report(out: str | Path, *, quick: bool = False,
     step("simulate, train, prune", t)
     echo("2/3 evaluate every estimator on the testing runs (eq. 12)")
     t = time.perf_counter()
-    evs = {p: _evaluate(d, p) for p in s.presets}
+    evs = {}
+    bar = _bar(len(s.presets), "evaluate")
+    try:
+        for p in s.presets:
+            evs[p] = _evaluate(d, p)
+            bar.update(1)
+    finally:
+        bar.close()
     step("evaluate", t)
     echo(f"3/3 closed-loop experiments {', '.join(s.figures)}")
     results = {}
