@@ -19,7 +19,7 @@ WS_SRC = REPO / "ros_ws" / "src"
 COLCON = Path(sys.executable).parent / "colcon"
 PACKAGES = ["twomass_common", "twomass_bags", "twomass_plant", "twomass_control",
             "twomass_estimators", "twomass_sim", "twomass_nodes", "twomass_bringup",
-            "twomass_cli"]
+            "twomass_cli", "twomass_testing"]
 PYVER = f"python{sys.version_info.major}.{sys.version_info.minor}"
 NODE_EXECUTABLES = ["twomass-plant", "twomass-reference", "twomass-controller",
                     "twomass-estimator", "twomass-recorder", "twomass-nodes"]

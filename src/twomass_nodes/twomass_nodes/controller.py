@@ -54,6 +54,7 @@ _NO_FEEDBACK = (0.0, 0.0)  # w2, ms passed on when nothing is fed back (k1 = k2 
 # (above 0.1 s at a load of 12), still short against the drive's T1 = 0.2 s.
 LOCKSTEP_TIMEOUT = 2.0  # s of wall-clock time
 REALTIME_TIMEOUT_SAMPLES = 250
+SWITCH_WAIT = 2.0  # s of wall-clock time a source being switched to has to deliver
 
 
 def _topic_of(source: str) -> str:
@@ -304,15 +305,19 @@ class ControllerNode(SampleNode):
     def _watch_sources(self) -> None:
         """Fall back when the source in use is silent; give up a switch to a silent one."""
         now = time.monotonic()
+        # A new source gets at least SWITCH_WAIT to be matched and deliver: subscribing
+        # takes a discovery round, which a loaded machine can stretch beyond a timeout
+        # that suits a source already flowing.
         if self._next is not None and self._next != "none" \
-                and now - self._next_since > self.timeout:
+                and now - self._next_since > max(self.timeout, SWITCH_WAIT):
             missing = self.join.missing() if not self.realtime else ["next"]
             if "next" in missing and "fb" not in missing:
                 name = self._next
                 self._unsubscribe("next")
                 self._next = None
                 self._event("switch_refused", self._last_t, self.feedback, name,
-                            f"{name} delivered nothing within {self.timeout:g} s")
+                            f"{name} delivered nothing within "
+                            f"{max(self.timeout, SWITCH_WAIT):g} s")
                 self.set_parameters([Parameter("feedback", value=self.feedback)])
                 return
         if self.feedback == "none" or (self._next is not None and self._next_reason !=
