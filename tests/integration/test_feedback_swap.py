@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
-from twomass_bags.bagio import read_run
+from twomass_bags.bagio import read_events, read_run
 from twomass_common import topics
 from twomass_testing import GraphProcess, RosClient
 
@@ -37,16 +37,8 @@ def _changes(frames: list[str]) -> list[tuple[int, str, str]]:
 
 
 def _events(bag: Path) -> list[dict[str, Any]]:
-    from twomass_bags.bagio import open_reader
-    from twomass_bags.codec import typestore
-
-    reader = open_reader(bag)
-    try:
-        conns = [c for c in reader.connections if c.topic == topics.EVENTS]
-        return [json.loads(typestore().deserialize_cdr(raw, topics.STRING).data)  # type: ignore[attr-defined]
-                for _, _, raw in reader.messages(connections=conns)]
-    finally:
-        reader.close()
+    """The JSON events recorded on /twomass/events, in order."""
+    return read_events(bag)
 
 
 def _contiguous(t_ns: np.ndarray, Ts_ns: int = 1_000_000) -> bool:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import signal
@@ -15,7 +14,7 @@ import numpy as np
 
 from tests.conftest import BIN
 from tests.integration.test_two_hosts import TwoHosts, two_hosts  # noqa: F401  (fixture)
-from twomass_bags.bagio import read_run
+from twomass_bags.bagio import read_events, read_run
 from twomass_common import topics
 
 # An active load of 0.5 p.u. from 0.1 s: the controller holds me near 0.5 p.u., so a
@@ -36,16 +35,7 @@ def _scenario(tmp_path: Path, duration: float) -> Path:
 
 def events(bag: Path) -> list[dict[str, Any]]:
     """The JSON events recorded on /twomass/events, in order."""
-    from twomass_bags.bagio import open_reader
-    from twomass_bags.codec import typestore
-
-    reader = open_reader(bag)
-    try:
-        conns = [c for c in reader.connections if c.topic == topics.EVENTS]
-        return [json.loads(typestore().deserialize_cdr(raw, topics.STRING).data)  # type: ignore[attr-defined]
-                for _, _, raw in reader.messages(connections=conns)]
-    finally:
-        reader.close()
+    return read_events(bag)
 
 
 def check_trip_and_resume(bag: Path, after_s: float = 0.3) -> tuple[dict[str, Any],

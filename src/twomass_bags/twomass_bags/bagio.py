@@ -22,8 +22,8 @@ from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 from twomass_common.errors import BagError
 
-__all__ = ["RunData", "RunWriter", "Series", "TolerantReader", "open_tolerant", "read_run",
-           "sample_table"]
+__all__ = ["RunData", "RunWriter", "Series", "TolerantReader", "open_tolerant", "read_events",
+           "read_run", "sample_table"]
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 RUN_INFO_KEY = "twomass.run_info"
@@ -220,6 +220,25 @@ def open_reader(path: str | Path) -> Reader:
     except Exception as exc:  # rosbags raises several types for damaged files
         raise BagError(f"bag '{p}' is unreadable: {_first_line(exc)}") from None
     return reader
+
+
+def read_events(path: str | Path) -> list[dict[str, Any]]:
+    """The JSON records of /twomass/events in a bag, in order (docs/topics.md)."""
+    reader = open_reader(path)
+    try:
+        conns = [c for c in reader.connections if c.topic == topics.EVENTS]
+        out = []
+        for _, _, raw in reader.messages(connections=conns):
+            text = cast(Any, typestore().deserialize_cdr(raw, topics.STRING)).data
+            try:
+                record = json.loads(text)
+            except ValueError:
+                raise BagError(f"bag '{path}': an event on {topics.EVENTS} is not JSON: "
+                               f"{text[:60]!r}") from None
+            out.append(record)
+        return out
+    finally:
+        reader.close()
 
 
 @dataclass(frozen=True)

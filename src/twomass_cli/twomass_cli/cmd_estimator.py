@@ -21,37 +21,11 @@ DISCOVERY = 1.0  # s of discovery before looking at the graph
 
 @contextmanager
 def _session(settle: bool = False) -> Iterator[tuple[Any, Any]]:
-    """A short-lived node of this process, after a moment of discovery.
+    """A short-lived node of this process (``settle``: until the services are still)."""
+    from twomass_nodes.session import services_view, session
 
-    ``settle``: then also until the nodes' services have stopped trickling in for a
-    while (a listing must not miss the late ones; a command aimed at one node waits
-    for that node instead).
-    """
-    import rclpy
-
-    from twomass_nodes.executor import make_executor, spin_until
-
-    rclpy.init(args=[])
-    node = rclpy.create_node(f"twomass_cli_{os.getpid()}")
-    ex = make_executor()
-    ex.add_node(node)
-    try:
-        spin_until(ex, lambda: False, DISCOVERY)
-        if settle:
-            def view() -> tuple[Any, ...]:
-                return tuple(sorted((n, ns, tuple(sorted(
-                    s for s, _ in node.get_service_names_and_types_by_node(n, ns))))
-                    for n, ns in node.get_node_names_and_namespaces()))
-            seen, still, end = view(), time.monotonic(), time.monotonic() + 8.0
-            while time.monotonic() - still < 1.0 and time.monotonic() < end:
-                spin_until(ex, lambda: False, 0.1)
-                now = view()
-                if now != seen:
-                    seen, still = now, time.monotonic()
+    with session(DISCOVERY, settle=services_view if settle else None) as (node, ex):
         yield node, ex
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def _parse_params(items: list[str]) -> list[tuple[str, str]]:

@@ -23,43 +23,11 @@ _HIDDEN_NODE_PREFIXES = ("twomass_cli_", "twomass_launch_", "_ros2cli")
 
 @contextmanager
 def _session(wait: float, settle: bool = False) -> Iterator[tuple[Any, Any]]:
-    """A short-lived node of this process, after ``wait`` s of discovery.
+    """A short-lived node of this process (``settle``: until discovery is still)."""
+    from twomass_nodes.session import graph_view, session
 
-    ``settle``: then also until discovery has found nothing new for 1 s (for listings;
-    commands aimed at one node or topic wait for that instead).
-    """
-    import os
-
-    import rclpy
-
-    from twomass_nodes.executor import make_executor, spin_until
-
-    rclpy.init(args=[])
-    node = rclpy.create_node(f"twomass_cli_{os.getpid()}")
-    ex = make_executor()
-    ex.add_node(node)
-    try:
-        spin_until(ex, lambda: False, wait)
-        if not settle:
-            yield node, ex
-            return
-        # Discovery trickles in (more so on a busy machine): wait until the graph is still.
-        seen, still_since, end = _graph_view(node), time.monotonic(), time.monotonic() + 8.0
-        while time.monotonic() - still_since < 1.0 and time.monotonic() < end:
-            spin_until(ex, lambda: False, 0.1)
-            now = _graph_view(node)
-            if now != seen:
-                seen, still_since = now, time.monotonic()
+    with session(wait, settle=graph_view if settle else None) as (node, ex):
         yield node, ex
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-
-
-def _graph_view(node: Any) -> tuple[Any, ...]:
-    """What discovery has found so far: nodes and topics."""
-    return (tuple(sorted(node.get_node_names_and_namespaces())),
-            tuple(sorted((t, tuple(ty)) for t, ty in node.get_topic_names_and_types())))
 
 
 def _fqn(name: str, ns: str) -> str:

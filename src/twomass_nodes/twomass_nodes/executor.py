@@ -28,8 +28,8 @@ from rclpy.signals import SignalHandlerOptions
 from twomass_common.errors import TwomassError
 from twomass_nodes.params import refuse_undeclared_overrides
 
-__all__ = ["SpinningNode", "make_executor", "ros_args_error", "run_node", "run_nodes",
-           "spin_until", "stderr_replayed_on_success"]
+__all__ = ["SpinningNode", "init_or_refuse", "make_executor", "ros_args_error", "run_node",
+           "run_nodes", "spin_until", "stderr_replayed_on_success"]
 
 # Longest a spin_once may block: how quickly a loop notices a flag set outside callbacks.
 IDLE_TIMEOUT = 0.1  # s
@@ -121,6 +121,17 @@ def run_node(factory: Callable[[], SpinningNode], *, prog: str,
     """
     return run_nodes([factory], lambda nodes, executor: nodes[0].spin(executor),
                      prog=prog, args=args)
+
+
+def init_or_refuse(argv: Sequence[str] | None, prog: str = "twomass") -> bool:
+    """``rclpy.init`` from the command line; False (one line said why) for bad --ros-args."""
+    try:
+        with stderr_replayed_on_success():
+            rclpy.init(args=list(argv) if argv is not None else sys.argv)
+    except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
+        print(f"{prog}: error: {ros_args_error(exc)}", file=sys.stderr, flush=True)
+        return False
+    return True
 
 
 def run_nodes(factories: Sequence[Callable[[], SpinningNode]],

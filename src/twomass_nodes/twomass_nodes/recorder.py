@@ -37,7 +37,7 @@ from rosbags.interfaces import Qos
 from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
 from twomass_common import topics
 from twomass_common.errors import BagError, ConfigError, TwomassError
-from twomass_nodes.executor import ros_args_error, stderr_replayed_on_success
+from twomass_nodes.executor import init_or_refuse
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 
 __all__ = ["RecorderNode", "main", "message_class"]
@@ -242,11 +242,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     node: RecorderNode | None = None
     code = 0
     try:
-        try:
-            with stderr_replayed_on_success():
-                rclpy.init(args=list(argv) if argv is not None else sys.argv)
-        except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
-            print(f"twomass: error: {ros_args_error(exc)}", file=sys.stderr, flush=True)
+        if not init_or_refuse(argv):
             return 2
         node = RecorderNode()
         executor = EventsExecutor()

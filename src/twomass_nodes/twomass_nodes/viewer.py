@@ -31,14 +31,13 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 from twomass_common.errors import ConfigError, TwomassError
-from twomass_nodes.executor import ros_args_error, stderr_replayed_on_success
+from twomass_nodes.executor import init_or_refuse
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import LATCHED_QOS
 from twomass_nodes.recorder import _run_id_of, message_class
@@ -254,11 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     node: ViewerNode | None = None
     code = 0
     try:
-        try:
-            with stderr_replayed_on_success():
-                rclpy.init(args=list(argv) if argv is not None else sys.argv)
-        except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
-            print(f"twomass: error: {ros_args_error(exc)}", file=sys.stderr, flush=True)
+        if not init_or_refuse(argv):
             return 2
         node = ViewerNode()
         print(f"twomass view: Foxglove WebSocket server on {node.url} (in Foxglove: Open "
