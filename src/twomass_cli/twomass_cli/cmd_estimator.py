@@ -203,6 +203,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                        "classical PI\n  twomass use true    # the plant's true state",
                        formatter_class=fmt)
     p.add_argument("name", help="true, none or the name of a running estimator")
-    p.add_argument("--timeout", type=float, default=10.0,
-                   help="seconds to wait for the first command that uses it (default 10)")
+    p.add_argument("--timeout", type=float, default=20.0,
+                   help="seconds to wait for the first command that uses it (default 20)")
     p.set_defaults(func=_use)

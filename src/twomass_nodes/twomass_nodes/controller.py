@@ -375,7 +375,9 @@ class ControllerNode(SampleNode):
         if fb is not None:
             values["fb"] = fb[1]
         nxt = j.newest("next")
-        if nxt is not None:
+        # A new subscription is handed the source's history first: switch once its
+        # values are current, not on a sample of a second ago.
+        if nxt is not None and meas[0] - nxt[0] <= self.timeout * 1e9:
             values["next"] = nxt[1]
         self._step(meas[0], values)
 

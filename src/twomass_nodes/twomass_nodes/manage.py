@@ -270,9 +270,40 @@ def use(node: Node, ex: Executor, source: str, timeout: float = 10.0) -> float:
         end = time.monotonic() + timeout
         while not got:
             if time.monotonic() > end:
+                last = _last_event(node, ex)
+                why = f"; the controller's last event: {last}" if last else \
+                    " (is the run going?)"
                 raise ConfigError(f"{ctrl} accepted feedback {source} but no command used it "
-                                  f"within {timeout:g} s (is the run going?)")
+                                  f"within {timeout:g} s{why}")
             ex.spin_once(timeout_sec=0.02)
     finally:
         node.destroy_subscription(sub)
     return got[0]
+
+
+def _last_event(node: Node, ex: Executor) -> str:
+    """The controller's newest record on the latched /twomass/events, as text."""
+    from twomass_nodes.qos import EVENTS_QOS
+
+    got: list[dict[str, Any]] = []
+
+    def on_event(m: Any) -> None:
+        try:
+            rec = json.loads(m.data)
+        except ValueError:
+            return
+        if isinstance(rec, dict) and rec.get("event", "").startswith(("feedback", "switch")):
+            got.append(rec)
+
+    sub = node.create_subscription(String, topics.EVENTS, on_event, EVENTS_QOS)
+    try:
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        node.destroy_subscription(sub)
+    if not got:
+        return ""
+    e = got[-1]
+    return f"{e.get('event')} {e.get('from')} -> {e.get('to')} at t = {e.get('t')} s " \
+           f"({e.get('reason')})"
