@@ -57,6 +57,7 @@ __all__ = ["HISTORY", "EstimatorNode", "main"]
 # of every shipped estimator (the Laguerre filters' ~30 ms, the observers' poles).
 HISTORY = 2000
 RUN_GONE_CHECK = 0.5  # s of wall-clock time between two looks for the run's launcher
+RUN_GONE_LOOKS = 6
 
 Callback = Callable[[LifecycleState], TransitionCallbackReturn]
 
@@ -117,6 +118,7 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self.create_service(Trigger, "~/describe", self._describe)
         self.follow_sample_time()
         self._run_seen = False
+        self._run_gone = 0
         self._next_run_check = 0.0
         self._autostarting = autostart
         if autostart:
@@ -267,8 +269,13 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         up = self.count_publishers(topics.RUN_INFO) > 0
         if up:
             self._run_seen = True
+            self._run_gone = 0
         elif self._run_seen:
-            self.finish(0, "the run ended")
+            # Discovery on a loaded machine can miss a publisher for a moment: only a
+            # launcher gone for RUN_GONE_LOOKS looks in a row ends the node.
+            self._run_gone += 1
+            if self._run_gone >= RUN_GONE_LOOKS:
+                self.finish(0, "the run ended")
 
 
 def _guard_change_state(node: EstimatorNode) -> None:
