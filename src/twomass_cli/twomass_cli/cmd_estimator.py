@@ -80,7 +80,10 @@ def _start(args: argparse.Namespace) -> int:
         log = Path(tempfile.gettempdir()) / f"twomass-estimator-{args.name}-{os.getpid()}.log"
         t0 = time.monotonic()
         proc = manage.start_process(args.name, info, model=model, params=params, log=log)
-        stamp = manage.wait_for_estimate(node, ex, args.name, proc, args.timeout)
+        try:
+            stamp = manage.wait_for_estimate(node, ex, args.name, proc, args.timeout)
+        finally:
+            manage.restore_priority(proc)
         if stamp is None:
             proc.wait()
             tail = " | ".join(ln for ln in log.read_text(errors="replace").splitlines()

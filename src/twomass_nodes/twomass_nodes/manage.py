@@ -32,9 +32,11 @@ from twomass_nodes.paramclient import _wait, get_parameters, set_parameter
 from twomass_nodes.qos import LATCHED_QOS
 
 __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "find",
-           "node_name_of", "run_info", "start_process", "use", "wait_for_estimate"]
+           "node_name_of", "restore_priority", "run_info", "start_process", "use",
+           "wait_for_estimate"]
 
 SERVICE_WAIT = 5.0  # s for a node's services to appear and answer
+STARTUP_NICE = 10  # niceness of a started node until its first estimate
 
 
 @dataclass
@@ -213,10 +215,23 @@ def start_process(name: str, info: dict[str, Any], *, model: str | None,
         argv += ["-p", f"{key}:={value}"]
     fh = open(log, "wb")  # noqa: SIM115  (the child keeps it)
     try:
+        # Its imports and set-up would take CPU from the running loop: they run at a low
+        # priority, and the caller restores it once the node is up (restore_priority).
         return subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                preexec_fn=lambda: os.nice(STARTUP_NICE))
     finally:
         fh.close()
+
+
+def restore_priority(proc: subprocess.Popen[bytes]) -> None:
+    """Give a started node its normal priority back (where the system allows it)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, proc.pid, 0)
+        for tid in os.listdir(f"/proc/{proc.pid}/task"):
+            os.setpriority(os.PRIO_PROCESS, int(tid), 0)
+    except OSError:
+        pass  # not permitted (not root): it keeps running at the lower priority
 
 
 def wait_for_estimate(node: Node, ex: Executor, name: str, proc: subprocess.Popen[bytes] | None,
