@@ -114,8 +114,10 @@ class ControllerNode(SampleNode):
         self._last_fb: Values = _NO_FEEDBACK  # newest (w2, ms) used from the source in use
         self._rt_t_first = 0  # real time: stamp of the first measurement [ns]
         self._last_t = 0  # stamp of the last command [ns]
-        self._last_inputs: tuple[float, float] = (0.0, 0.0)  # w_ref, w1 of that command
-        self._fb_frame = ""  # frame_id of the source in use: a new one marks a new model
+        # frame_id of the source in use as last applied, and as last received: a change
+        # marks a new model of the same source (a reload)
+        self._fb_frame = ""
+        self._fb_frame_now = ""
         self._subscribe("fb", self.feedback)
         self.follow_sample_time()
 
@@ -231,7 +233,7 @@ class ControllerNode(SampleNode):
             self._readers["fb"] = self._readers.pop("next")
             self.join.rename("next", "fb")
             self.join.require("fb", True)
-            self._fb_frame = self._readers["fb"].frame_id
+            self._fb_frame = self._fb_frame_now = self._readers["fb"].frame_id
         self._next = None
         self._event("feedback_switch" if self._next_reason == "asked for"
                     else "feedback_fallback", t, old, new, self._next_reason)
@@ -288,10 +290,8 @@ class ControllerNode(SampleNode):
         self._pub.publish(self._codec.encode_one(t, (me_ref, w2, ms)))  # type: ignore[arg-type]
         if self.feedback != "none":
             self._last_fb = fb
-        self._last_t, self._last_inputs = t, (w_ref, w1)
+        self._last_t = t
         return True
-
-    _fb_frame_now = ""
 
     def _apply_changes(self) -> None:
         """At a sample boundary: take new design parameters, keeping the integrator."""
