@@ -30,7 +30,8 @@ BIN = Path(sys.executable).parent
 SHORTER = (
     ("twomass train ", "--restarts 1 --epochs 40"),
     ("twomass prune ", "--epochs 40 --tries 1"),
-    ("twomass experiment ", "--duration 0.5 --sources true,none,nn_ff_opt"),
+    ("twomass experiment fig", "--duration 0.5 --sources true,none,nn_ff_opt"),
+    ("twomass experiment robustness", "--duration 0.5 --estimators kalman,nn_cf_robust"),
     ("twomass bench estimators", "--samples 500 --repeats 1"),
 )
 
@@ -105,7 +106,7 @@ def test_readme_blocks_are_found() -> None:
                  "twomass bag info", "twomass train", "twomass prune", "twomass evaluate",
                  "twomass use", "twomass estimator list", "twomass estimator start",
                  "twomass estimator stop", "twomass estimator reload", "twomass experiment fig8",
-                 "twomass experiment fig10", "twomass report"):
+                 "twomass experiment fig10", "twomass experiment robustness", "twomass report"):
         assert any(x.startswith(verb) for x in lines), verb
     assert shortened("twomass train --bag b --out m.json  # x") == \
         "twomass train --bag b --out m.json --restarts 1 --epochs 40   # x"

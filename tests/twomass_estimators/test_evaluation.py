@@ -58,6 +58,11 @@ def test_train_then_prune_cli(bag: Path, tmp_path: Path) -> None:
                   str(m))
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0
     assert "twomass: error:" in bad.stderr and "rbf" in bad.stderr
+    for value, words in (("-1", "expected >= 0.0"), ("inf", "expected <= 1.0"),
+                         ("nan", "is NaN")):
+        bad = run_cli("train", "--bag", str(bag), "--arch", "ff", "--target", "ms", "--out",
+                      str(m), "--dither-me", value)
+        assert bad.returncode == 2 and "train.dither_me" in bad.stderr and words in bad.stderr
     other = run_cli("evaluate", "--bag", str(bag), "--out", str(tmp_path / "x"),
                     "--estimators", "nn_ff", "--model", f"nn_ff={m},{m}")
     assert other.returncode == 2 and "expected a model of w2" in other.stderr

@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.twomass_estimators.neural_helpers import make_bag
@@ -14,7 +15,13 @@ from twomass_estimators.base import run_open_loop
 from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural.dataset import load_runs
 from twomass_estimators.neural.register import MODELS_DIR, ROBUST_NAMES, model_paths
-from twomass_estimators.neural.shipped import ROBUST_RANGES, robust_plants
+from twomass_estimators.neural.shipped import (
+    ROBUST_DITHER_ME,
+    ROBUST_DITHER_W1,
+    ROBUST_RANGES,
+    robust_plants,
+)
+from twomass_estimators.neural.train import TrainConfig, dithered
 
 
 @pytest.mark.parametrize("name", ROBUST_NAMES)
@@ -49,3 +56,23 @@ def test_robust_model_files_record_the_randomised_plants(name: str) -> None:
         assert len(t["bags"]) == len(runs)
         for key in ("test", "test_T2x0.5", "test_T2x2"):
             assert 0 < doc["metrics"][key]["eq12_percent"] < 2.0
+
+
+def test_dithered_inputs_are_seeded_and_leave_the_targets(tmp_path: Path) -> None:
+    """Noise of the stated std on w1 and me only, the same for the same seed; 0 is no copy."""
+    run = load_runs([make_bag(tmp_path, preset="rig")])[0]
+    cfg = TrainConfig(dither_w1=0.001, dither_me=0.01)
+    a, b = dithered([run], cfg)[0], dithered([run], cfg)[0]
+    assert np.array_equal(a.w1, b.w1) and np.array_equal(a.me, b.me)
+    assert np.std(a.w1 - run.w1) == pytest.approx(0.001, rel=0.1)
+    assert np.std(a.me - run.me) == pytest.approx(0.01, rel=0.1)
+    assert a.w2 is run.w2 and a.ms is run.ms
+    assert dithered([run], TrainConfig())[0] is run
+
+
+def test_load_speed_networks_record_their_dither() -> None:
+    """The w2 networks were trained on dithered inputs, the ms networks on the measurements."""
+    for name in ROBUST_NAMES:
+        w2, ms = (json.loads(p.read_text())["training"]["settings"] for p in model_paths(name))
+        assert (w2["dither_w1"], w2["dither_me"]) == (ROBUST_DITHER_W1, ROBUST_DITHER_ME)
+        assert (ms["dither_w1"], ms["dither_me"]) == (0.0, 0.0)

@@ -57,7 +57,7 @@ def _train(args: argparse.Namespace) -> int:
     _threads(args.threads)
     cfg = override(TrainConfig(), {k: v for k, v in vars(args).items() if k in (
         "arch", "target", "hidden", "window", "form", "block", "pole", "val_fraction",
-        "seed") and v is not None}, "train")
+        "seed", "dither_w1", "dither_me") and v is not None}, "train")
     cfg = dataclasses.replace(cfg, lm=_lm_config(args))
     cfg.check()
     runs = load_runs(args.bag)
@@ -128,6 +128,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--val-fraction", type=float, help="held-out share (default 0.2)")
     p.add_argument("--restarts", type=int, help="random restarts (default 6)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
+    p.add_argument("--dither-w1", type=float, metavar="STD", help="white noise [p.u.] added "
+                   "to the measured w1 of the training inputs (default 0; lowers the "
+                   "network's noise gain, see docs/robustness.md)")
+    p.add_argument("--dither-me", type=float, metavar="STD", help="the same for the "
+                   "measured me (default 0)")
     example(p, "twomass train --bag run2 --arch ff --target w2 --out ff_w2.json",
             "twomass train --bag training_rig --arch cf --target ms --form laguerre "
             "--window 8 --hidden 3 --pole 0.85 --out cf_ms.json")

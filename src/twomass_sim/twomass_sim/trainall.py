@@ -13,7 +13,6 @@ scenario with T2 halved and doubled.
 
 from __future__ import annotations
 
-import dataclasses
 import shutil
 import sys
 from pathlib import Path
@@ -77,10 +76,7 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
         made: dict[tuple[str, str], NeuralModel] = {}
         for recipe in recipes(preset):
             for target in ("w2", "ms"):
-                cfg = dataclasses.replace(recipe.cfg, target=target)
-                if restarts is not None:
-                    cfg = dataclasses.replace(cfg, lm=dataclasses.replace(cfg.lm,
-                                                                          restarts=restarts))
+                cfg = recipe.config(target, restarts)
                 if recipe.prune_from:
                     print(f"{preset} {recipe.name} {target}: pruning "
                           f"{recipe.prune_from}", file=sys.stderr)
@@ -136,10 +132,7 @@ def train_robust(*, work: Path, models: Path | None = None, restarts: int | None
         if names is not None and recipe.name not in names:
             continue
         for target in targets:
-            cfg = dataclasses.replace(recipe.cfg, target=target)
-            if restarts is not None:
-                cfg = dataclasses.replace(cfg, lm=dataclasses.replace(cfg.lm,
-                                                                      restarts=restarts))
+            cfg = recipe.config(target, restarts)
             model = train_one(data, cfg)
             model.training["preset"] = "rig"
             model.training["name"] = recipe.name

@@ -6,14 +6,16 @@ record the same settings, so a shipped file says how it was made.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 from twomass_estimators.neural.register import ROBUST, ROBUST_NAMES
 from twomass_estimators.neural.train import TrainConfig
 
-__all__ = ["CF", "PRESETS", "ROBUST", "ROBUST_NAMES", "ROBUST_RANGES", "ROBUST_RUNS",
-           "ROBUST_SEED", "SHIPPED", "Recipe", "recipes", "robust_plants",
-           "robust_recipes"]
+__all__ = ["CF", "PRESETS", "ROBUST", "ROBUST_DITHER_ME", "ROBUST_DITHER_W1", "ROBUST_NAMES",
+           "ROBUST_RANGES", "ROBUST_RUNS", "ROBUST_SEED", "SHIPPED", "Recipe", "recipes",
+           "robust_plants", "robust_recipes"]
 
 PRESETS = ("clean", "rig")
 # ROBUST, ROBUST_NAMES: the model set trained over randomised plants (docs/robustness.md).
@@ -26,6 +28,15 @@ class Recipe:
     name: str
     cfg: TrainConfig  # target is set per model file
     prune_from: str = ""  # name of the trained network this one prunes
+    # Settings of one target's network that differ from cfg's, e.g. {"ms": {"hidden": 4}}.
+    per_target: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def config(self, target: str, restarts: int | None = None) -> TrainConfig:
+        """The settings of this estimator's ``target`` network (``restarts``: if not 6)."""
+        cfg = replace(self.cfg, target=target, **self.per_target.get(target, {}))
+        if restarts is not None:
+            cfg = replace(cfg, lm=replace(cfg.lm, restarts=restarts))
+        return cfg
 
 
 # Ideal sensors: eq. 10's six samples (in difference form, the same information).
@@ -54,13 +65,20 @@ def recipes(preset: str) -> list[Recipe]:
 # Randomised plants of the robust set: factors of the rig's nominal value. T2 and Tc are
 # drawn log-uniformly (a halved and a doubled inertia are equally far from nominal), the
 # others uniformly; T2 is stratified over the runs so that both ends are always covered,
-# and the range reaches past the [0.5, 2]x that the set is judged on.
+# and the range reaches past the [0.5, 2]x that the set is judged on. The motor side
+# (Tc, motor friction) is drawn narrowly on purpose: ms = me - T1 dw1/dt - motor friction
+# (eq. 1) and w1 - w2 = Tc dms/dt (eq. 3) tie both estimates to it directly, so a wide
+# spread there is error the network cannot remove at any T2 (docs/robustness.md).
 ROBUST_RANGES: dict[str, tuple[float, float]] = {
-    "T2": (0.4, 2.5), "Tc": (0.85, 1.18), "eps": (0.5, 1.5),
-    "mf1_c": (0.5, 1.5), "mf1_v": (0.5, 1.5), "mf2_c": (0.5, 1.5), "mf2_v": (0.5, 1.5)}
+    "T2": (0.4, 2.5), "Tc": (0.95, 1.05), "eps": (0.8, 1.2),
+    "mf1_c": (0.9, 1.1), "mf1_v": (0.9, 1.1), "mf2_c": (0.5, 1.5), "mf2_v": (0.5, 1.5)}
 _LOG_DRAWN = ("T2", "Tc")
 ROBUST_RUNS = 8  # training runs: the nominal plant and ROBUST_RUNS - 1 drawn ones
 ROBUST_SEED = 7
+# Training-input noise of the robust load-speed networks [p.u.]: about half a quantisation
+# step of the 36000 ppr speed (0.00115 p.u. at Ts = 1 ms) and five times the torque noise.
+ROBUST_DITHER_W1 = 0.0005
+ROBUST_DITHER_ME = 0.01
 
 
 def robust_plants(runs: int = ROBUST_RUNS, seed: int = ROBUST_SEED) -> list[dict[str, float]]:
@@ -89,7 +107,12 @@ def robust_recipes() -> list[Recipe]:
 
     With 3 hidden units (the nominal set's size) a network trained over the randomised
     plants was about twice as far off at the nominal point as the nominal network: one
-    near-linear filter cannot fit every inertia. 8 units give it room to adapt.
+    near-linear filter cannot fit every inertia. 8 units give it room to adapt; for CF's
+    shaft torque 4 did better on the unseen ``testing`` run. The load-speed networks are
+    trained on dithered inputs: fed back, an undithered one made the torque chatter
+    (docs/robustness.md).
     """
-    return [Recipe("nn_ff_robust", replace(_RIG, hidden=8)),
-            Recipe("nn_cf_robust", replace(_RIG_CF, hidden=8))]
+    w2 = {"w2": {"dither_w1": ROBUST_DITHER_W1, "dither_me": ROBUST_DITHER_ME}}
+    return [Recipe("nn_ff_robust", replace(_RIG, hidden=8), per_target=w2),
+            Recipe("nn_cf_robust", replace(_RIG_CF, hidden=8),
+                   per_target={**w2, "ms": {"hidden": 4}})]

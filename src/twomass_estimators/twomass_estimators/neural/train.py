@@ -27,7 +27,7 @@ from twomass_estimators.neural.modelfile import NeuralModel
 from twomass_estimators.neural.nets import NetSpec
 from twomass_estimators.neural.norm import TARGETS, Normalisation
 
-__all__ = ["TrainConfig", "eq12", "evaluate_rows", "fit_linear", "train"]
+__all__ = ["TrainConfig", "dithered", "eq12", "evaluate_rows", "fit_linear", "train"]
 
 # The input design's defaults are InputDesign's (features.py): one default for eq. 10.
 _DESIGN = InputDesign()
@@ -51,6 +51,10 @@ class TrainConfig:
     val_fraction: float = param(0.2, "share of 500-sample blocks held out for validation "
                                 "when no validation bag is given", lo=0.0, hi=1.0)
     seed: int = param(0, "seed of the split and the initial weights", lo=0)
+    dither_w1: float = param(0.0, "std of white noise added to the measured w1 of the "
+                             "training inputs [p.u.] (0: none)", lo=0.0, hi=1.0)
+    dither_me: float = param(0.0, "std of white noise added to the measured me of the "
+                             "training inputs [p.u.] (0: none)", lo=0.0, hi=1.0)
     lin_init: bool = param(True, "start half of the restarts from the least-squares "
                            "linear map")
     lm: LMConfig = dataclasses.field(default_factory=LMConfig)
@@ -91,10 +95,27 @@ def _record(cfg: TrainConfig, ds: Dataset) -> dict[str, Any]:
             "samples": {"train": int(ds.train.sum()), "val": int(ds.val.sum())}}
 
 
+def dithered(runs: Sequence[RunArrays], cfg: TrainConfig) -> list[RunArrays]:
+    """``runs`` with the training inputs' noise of ``cfg`` added (seeded; targets unchanged).
+
+    Noise on the inputs that the targets do not follow teaches the network to pass less
+    of it on: a regulariser on its gain from w1 and me to the estimate. That gain is what
+    matters when the estimate is fed back, since the controller turns the estimate's
+    noise into torque that reaches the inputs again (docs/robustness.md).
+    """
+    if cfg.dither_w1 == 0.0 and cfg.dither_me == 0.0:
+        return list(runs)
+    rng = np.random.default_rng([cfg.seed, 0x5EED])
+    return [dataclasses.replace(r, w1=r.w1 + cfg.dither_w1 * rng.standard_normal(r.w1.size),
+                                me=r.me + cfg.dither_me * rng.standard_normal(r.me.size))
+            for r in runs]
+
+
 def train(runs: Sequence[RunArrays], cfg: TrainConfig, *, val_runs: Sequence[RunArrays] = (),
           progress: Callable[[int, LMResult], None] | None = None) -> NeuralModel:
     """Train the network of ``cfg`` on ``runs``; validation from ``val_runs`` or a split."""
     cfg.check()
+    runs = dithered(runs, cfg)
     ds = make_dataset(runs, cfg.design(), cfg.target, val_runs=val_runs,
                       val_fraction=cfg.val_fraction, seed=cfg.seed)
     norm = Normalisation.fit(ds.X[ds.train], ds.y[ds.train])
