@@ -26,10 +26,13 @@ from tests.conftest import REPO, next_domain_id
 
 README = REPO / "README.md"
 BIN = Path(sys.executable).parent
-# (start of a command line, options appended) so that the suite stays minutes long.
+# (start of a command line, options appended; the first match only) so that the suite
+# stays minutes long.
 SHORTER = (
     ("twomass train ", "--restarts 1 --epochs 40"),
     ("twomass prune ", "--epochs 40 --tries 1"),
+    # Each source on the node graph is a launch of its own: one source is enough here.
+    ("twomass experiment fig10 --out fig10/ --graph", "--duration 0.5 --sources nn_ff_opt"),
     ("twomass experiment fig", "--duration 0.5 --sources true,none,nn_ff_opt"),
     ("twomass experiment robustness", "--duration 0.5 --estimators kalman,nn_cf_robust"),
     ("twomass bench estimators", "--samples 500 --repeats 1"),
@@ -52,9 +55,10 @@ def sh_blocks(text: str) -> list[list[str]]:
 def shortened(line: str) -> str:
     """``line`` with the options of SHORTER added before its comment."""
     cmd, hash_, comment = line.partition(" #")
-    for start, extra in SHORTER:
+    for start, extra in SHORTER:  # the first that matches
         if cmd.startswith(start):
             cmd = f"{cmd.rstrip()} {extra}"
+            break
     if " --view" in cmd and "--view-port" not in cmd:
         # A port of its own: another test may hold the default one right now.
         cmd = f"{cmd.rstrip()} --view-port 0"
@@ -129,6 +133,7 @@ def test_readme_examples_run(tmp_path: Path) -> None:
     """Every command line of the README's ```sh blocks exits 0, in order, in an empty folder."""
     env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(next_domain_id()))
+    timings: list[tuple[float, str]] = []  # printed at the end: where the minutes go
     for block in sh_blocks(README.read_text()):
         graph: Background | None = None
         recorders: list[Background] = []
@@ -145,8 +150,10 @@ def test_readme_examples_run(tmp_path: Path) -> None:
                     time.sleep(1.0)  # some samples into the bag
                     continue
                 cmd = shortened(line)
+                t0 = time.monotonic()
                 proc = subprocess.run(["bash", "-c", cmd], cwd=tmp_path, env=env,
                                       capture_output=True, text=True, timeout=1500)
+                timings.append((time.monotonic() - t0, cmd))
                 assert proc.returncode == 0, (f"README line failed ({proc.returncode}): "
                                               f"{cmd}\n{proc.stdout[-2000:]}\n"
                                               f"{proc.stderr[-3000:]}")
@@ -157,6 +164,8 @@ def test_readme_examples_run(tmp_path: Path) -> None:
                 assert code == 0, f"{graph.line} ended with {code}:\n{''.join(graph.out)}"
         for line, code, out in codes:
             assert code == 0, f"{line} ended with {code}:\n{out}"
+    for seconds, cmd in sorted(timings, reverse=True)[:8]:
+        print(f"{seconds:6.1f} s  {cmd}")
     # What the examples say they make.
     for made in ("run1", "run2", "run3", "run4", "run1.csv", "ff_w2_opt.json",
                  "eval/metrics.json", "fig8/table.md", "fig10/table.md", "report/report.html"):
