@@ -13,10 +13,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twomass_bags.bagio import read_run, sample_table
-from twomass_estimators.evaluation.metrics import eq12
-from twomass_sim.experiment import ROBUST_FACTORS, robustness_plan, run_offline
-from twomass_sim.performance import itae
+from twomass_sim.experiment import (
+    ROBUST_FACTORS,
+    metrics_of,
+    point_metrics,
+    robustness_plan,
+    run_offline,
+)
 
 # Each robust network and the shipped rig network of its kind.
 PAIRS = {"nn_ff_robust": "nn_ff", "nn_cf_robust": "nn_cf"}
@@ -29,10 +32,10 @@ def errors(tmp_path_factory: pytest.TempPathFactory) -> dict[float, dict[str, di
     ests = ("kalman", *PAIRS, *PAIRS.values())
     table: dict[float, dict[str, dict[str, float]]] = {}
     for pt in robustness_plan(out, factors=ROBUST_FACTORS, estimators=ests):
-        run_offline(pt.open_loop)
-        cols = sample_table(read_run(pt.open_loop.bag))
-        table[pt.factor] = {e: {s: eq12(cols[s], cols[f"{e}.{s}"])["eq12_percent"]
-                                for s in ("w2", "ms")} for e in ests}
+        run_offline(pt.open_loop)  # the closed-loop runs are not needed here
+        figures = point_metrics(pt)
+        table[pt.factor] = {e: {s: figures[e][f"eq12_{s}"] for s in ("w2", "ms")}
+                            for e in ests}
     return table
 
 
@@ -50,16 +53,16 @@ def test_robust_network_meets_its_targets(errors: dict[float, dict[str, dict[str
 
 
 @pytest.fixture(scope="module")
-def closed_loops(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, float]]:
+def closed_loops(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, float | None]]:
     """ITAE and the torque's spread at constant speed, each network fed back, nominal T2."""
     out = tmp_path_factory.mktemp("cl")
     (pt,) = robustness_plan(out, factors=(1.0,), estimators=(*PAIRS, *PAIRS.values()))
     figures = {}
     for run in pt.closed:
         assert run_offline(run) == ""
-        cols = sample_table(read_run(run.bag))
+        perf, cols = metrics_of(run)
         steady = (cols["t"] >= 1.5) & (cols["t"] < 1.75)  # w_ref 0.5, load on, settled
-        figures[run.source] = {"itae": itae(cols["w_ref"], cols["w2"], run.cfg.plant.Ts),
+        figures[run.source] = {"itae": perf["itae"],
                                "me_std": float(np.std(cols["me"][steady]))}
     return figures
 

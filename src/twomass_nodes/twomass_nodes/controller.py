@@ -308,16 +308,16 @@ class ControllerNode(SampleNode):
         # A new source gets at least SWITCH_WAIT to be matched and deliver: subscribing
         # takes a discovery round, which a loaded machine can stretch beyond a timeout
         # that suits a source already flowing.
+        switch_wait = max(self.timeout, SWITCH_WAIT)
         if self._next is not None and self._next != "none" \
-                and now - self._next_since > max(self.timeout, SWITCH_WAIT):
+                and now - self._next_since > switch_wait:
             missing = self.join.missing() if not self.realtime else ["next"]
             if "next" in missing and "fb" not in missing:
                 name = self._next
                 self._unsubscribe("next")
                 self._next = None
                 self._event("switch_refused", self._last_t, self.feedback, name,
-                            f"{name} delivered nothing within "
-                            f"{max(self.timeout, SWITCH_WAIT):g} s")
+                            f"{name} delivered nothing within {switch_wait:g} s")
                 self.set_parameters([Parameter("feedback", value=self.feedback)])
                 return
         if self.feedback == "none" or (self._next is not None and self._next_reason !=
