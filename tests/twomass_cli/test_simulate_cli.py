@@ -118,6 +118,7 @@ def test_existing_output_is_not_overwritten(step_bag: Path) -> None:
     assert len(read_run(step_bag).topic(topics.STATE)) == 1000
 
 
+@pytest.mark.pinned
 def test_repeat_from_the_bag_alone(tmp_path: Path) -> None:
     """--repeat BAG reruns a recorded run from its run_info: the same samples."""
     a, b = tmp_path / "a", tmp_path / "b"

@@ -21,6 +21,7 @@ def test_step_scenario() -> None:
     assert not mLa.any() and not mLp.any()
 
 
+@pytest.mark.pinned
 def test_training_covers_the_range_and_repeats() -> None:
     """training: both directions, wide speed range, several loads; the same every time."""
     a, b = scenarios.load("training"), scenarios.load("training")

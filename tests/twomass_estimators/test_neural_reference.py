@@ -1,16 +1,22 @@
-"""The shipped model sets give, bit for bit, the estimates they gave when they were trained.
+"""The shipped model sets give the estimates they gave when their reference was stored.
 
 The reference is the sample-by-sample output (the node's path) of every shipped
-estimator of both model sets on ``bags/testing_rig.bag`` (see ``bags/make.sh``), hashed
-as little-endian float64 [w2_hat; ms_hat]. A change to the input vector (eq. 10) or the
-forward pass (eq. 11) that moves a single bit of one estimate fails here; the stored
-samples say whether the change is rounding or a real difference. When a model file or
-the reference bag is rebuilt on purpose, recompute the figures with ``_outputs``.
+estimator of both model sets on ``bags/testing_rig.bag`` (see ``bags/make.sh``), every
+10th sample of [w2_hat; ms_hat], in ``data/shipped_estimates.npz``.
+
+It is compared with a tolerance, not bit for bit: the forward pass (eq. 11) and the
+input filters (eq. 10) go through numpy's matrix products (OpenBLAS, whose kernel
+depends on the CPU) and numpy's tanh (whose SIMD kernel depends on the CPU too). Swapping
+the BLAS kernel moved estimates by at most 1.2e-13 p.u. here, numpy's AVX2 against its
+baseline kernels by 9e-16. TOL = 1e-12 p.u. holds that with room, and is nine orders
+under one encoder count (1.15e-3 p.u.) and seven under the 1e-5 p.u. to which eq. 12
+figures are quoted: any change to the inputs or the forward pass that matters fails
+here. When a model file or the reference bag is rebuilt on purpose, rewrite the
+reference with ``write_reference``.
 """
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -21,19 +27,16 @@ from twomass_estimators.neural import modelfile
 from twomass_estimators.neural.dataset import RunArrays, load_runs
 from twomass_estimators.neural.register import create, model_paths
 
-BAG = Path(__file__).resolve().parents[2] / "bags" / "testing_rig.bag"
+pytestmark = pytest.mark.pinned
 
-SHA256 = {
-    "clean/nn_ff": "8732d2fea32e8602084ba0f59e5341e2151ddc678a6f6eaff6dcd78a7a24d4b5",
-    "clean/nn_cf": "4ea005d4b09838f8c4024b24cbe03f05a75b0f5c41cc0f4054a658016dc08e07",
-    "clean/nn_ff_opt": "b3b6c1eed7b9d34b5632eb41eebf8b93f176850d689b5d899ee96f4b2ce05247",
-    "clean/linear": "ce6dcc4a0edac72c6c162582f897e17433cc562d9a4eefe68378c0eb8af15f3c",
-    "rig/nn_ff": "4cb056464508c8035f7e9093ed84ea8ed61d71680aeb57b324431257ea957478",
-    "rig/nn_cf": "406d980b22c2caeef21aedb67aa9438aed68974522c7b60cf33ab611e80e6662",
-    "rig/nn_ff_opt": "89d3c8728c4a0c7c6bd132111c7272b084d53d572ed21d4d46943ca0bed7d84e",
-    "rig/linear": "456c2902873093b5777f85b03ff1ab04b9ea9fbdcde7d7793e35c9ebcd18e222",
-}
-# (w2_hat(0), w2_hat(5000), ms_hat(0), ms_hat(5000)) [p.u.] of the same runs.
+BAG = Path(__file__).resolve().parents[2] / "bags" / "testing_rig.bag"
+REFERENCE = Path(__file__).resolve().parent / "data" / "shipped_estimates.npz"
+KEYS = [f"{preset}/{name}" for preset in ("clean", "rig")
+        for name in ("nn_ff", "nn_cf", "nn_ff_opt", "linear")]
+TOL = 1e-12  # p.u., absolute: rounding errors scale with the partial sums, O(1) p.u.
+EVERY = 10  # the reference keeps every 10th sample
+# (w2_hat(0), w2_hat(5000), ms_hat(0), ms_hat(5000)) [p.u.] as first pinned, on a CPU with
+# AVX-512 (this reference was stored on one with AVX2 only).
 SAMPLES = {
     "clean/nn_ff": (-8.704748783450178e-07, 0.6020136459106139, 0.001077136574717974,
                     0.17376185179704084),
@@ -66,13 +69,29 @@ def _outputs(key: str, run: RunArrays) -> np.ndarray:
     return np.stack(run_open_loop(create(name, preset=preset), run.w1, run.me))
 
 
-@pytest.mark.parametrize("key", sorted(SHA256))
-def test_shipped_estimates_are_bit_identical(key: str, run: RunArrays) -> None:
-    """Each shipped estimator reproduces its stored estimates on the reference bag exactly."""
+def write_reference(run: RunArrays, path: Path = REFERENCE) -> None:
+    """Store the current estimates of every shipped estimator as the reference."""
+    np.savez_compressed(path, **{k.replace("/", "."): _outputs(k, run)[:, ::EVERY]
+                                 for k in KEYS})
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_shipped_estimates_match_the_reference(key: str, run: RunArrays) -> None:
+    """Each shipped estimator reproduces its stored estimates on the reference bag to TOL."""
     y = _outputs(key, run)
     assert y.shape == (2, 10000)
-    np.testing.assert_allclose(y[:, [0, 5000]].ravel(), SAMPLES[key], rtol=0, atol=1e-12)
-    assert hashlib.sha256(y.astype("<f8").tobytes()).hexdigest() == SHA256[key]
+    with np.load(REFERENCE) as ref:
+        np.testing.assert_allclose(y[:, ::EVERY], ref[key.replace("/", ".")], rtol=0, atol=TOL)
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_reference_agrees_with_another_cpu(key: str) -> None:
+    """The stored reference agrees to TOL with the samples first pinned on another CPU."""
+    with np.load(REFERENCE) as ref:
+        r = ref[key.replace("/", ".")]
+    i = 5000 // EVERY
+    np.testing.assert_allclose([r[0, 0], r[0, i], r[1, 0], r[1, i]], SAMPLES[key], rtol=0,
+                               atol=TOL)
 
 
 @pytest.mark.parametrize("key", ["clean/nn_cf", "rig/nn_ff_opt", "rig/linear"])

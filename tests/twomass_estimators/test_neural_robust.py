@@ -40,6 +40,13 @@ def test_robust_networks_load_and_estimate_a_short_run(tmp_path: Path, name: str
     assert all(math.isfinite(v) for v in est.step(0.1, 0.2))
 
 
+# The log-uniform draws pass through numpy's exp and log, whose SIMD kernels differ in the
+# last bit between CPUs (AVX-512, AVX2, baseline): the recorded factors are compared to
+# 1e-12 relative, four orders above one ulp and far under any tolerance of a drive.
+DRAW_RTOL = 1e-12
+
+
+@pytest.mark.pinned
 @pytest.mark.parametrize("name", ROBUST_NAMES)
 def test_robust_model_files_record_the_randomised_plants(name: str) -> None:
     """Each file names its set, the drawn plants (within the stated ranges) and test figures."""
@@ -48,7 +55,9 @@ def test_robust_model_files_record_the_randomised_plants(name: str) -> None:
         t = doc["training"]
         assert t["set"] == "rig_robust" and t["name"] == name
         runs = t["randomised_plants"]["runs"]
-        assert runs == robust_plants(len(runs), t["randomised_plants"]["seed"])
+        drawn = robust_plants(len(runs), t["randomised_plants"]["seed"])
+        assert [sorted(r) for r in runs] == [sorted(r) for r in drawn]
+        assert runs == [pytest.approx(r, rel=DRAW_RTOL, abs=0) for r in drawn]
         assert runs[0] == {k: 1.0 for k in ROBUST_RANGES}
         lo, hi = ROBUST_RANGES["T2"]
         assert all(lo <= r["T2"] <= hi for r in runs)

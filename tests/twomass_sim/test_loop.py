@@ -71,6 +71,7 @@ class Passthrough:
         return w1, 0.0
 
 
+@pytest.mark.pinned
 @pytest.mark.parametrize("feedback", ["true", "none"])
 def test_fused_and_stepped_loops_agree_to_the_bit(feedback: str) -> None:
     """The fused C loop and the per-sample loop (used with estimators) give identical samples."""
@@ -89,6 +90,7 @@ def test_fused_and_stepped_loops_agree_to_the_bit(feedback: str) -> None:
     assert np.array_equal(a.command, b.command)
 
 
+@pytest.mark.pinned
 def test_runs_repeat_to_the_bit() -> None:
     """Same scenario, preset and seed: the same run."""
     _, a = simulate_cfg(scenario="testing", plant="rig")

@@ -7,8 +7,8 @@
  * The speed controller (eqs. 5-9) is twomass_control's kernel; tm_closed_loop calls it
  * through a function pointer, so this file depends on no controller.
  *
- * Built without -ffast-math and with -ffp-contract=off: results are IEEE-exact and
- * repeatable to the last bit.
+ * Built without -ffast-math and with -ffp-contract=off, and calling no libm function whose
+ * result depends on the CPU: the same bits on every x86-64 CPU.
  */
 #include <math.h>
 
@@ -28,8 +28,41 @@ double tm_shaft_torque(double mSD, double eps)
     return 0.0;
 }
 
+/*
+ * tanh from + - * / alone, so that the plant gives the same bits on every x86-64 CPU:
+ * glibc's tanh goes through expm1, which glibc binds at load time to an FMA or a plain
+ * variant, and the two differ in the last bit for about one argument in a thousand.
+ * With a = |x| = c + r, c = floor(a), 0 <= r < 1: tanh r from its continued fraction cut
+ * after 19 (the [9/10] Pade approximant, r P(r^2) / Q(r^2)), then
+ * tanh(r + c) = (tanh r + tanh c) / (1 + tanh r tanh c), where no term cancels.
+ * Within 4 ulp of tanh; 1 for a >= 20, as rounding gives it.
+ */
+static const double TANH_INT[20] = {
+    0.0, 0.7615941559557649, 0.9640275800758169, 0.9950547536867305,
+    0.999329299739067, 0.9999092042625951, 0.9999877116507956, 0.9999983369439447,
+    0.9999997749296758, 0.999999969540041, 0.9999999958776927, 0.9999999994421064,
+    0.9999999999244973, 0.9999999999897818, 0.9999999999986171, 0.9999999999998128,
+    0.9999999999999747, 0.9999999999999966, 0.9999999999999996, 0.9999999999999999};
+
+static double portable_tanh(double x)
+{
+    double a = x < 0.0 ? -x : x;
+    if (!(a < 20.0)) return x < 0.0 ? -1.0 : (x > 0.0 ? 1.0 : x); /* NaN stays NaN */
+    int c = (int)a;
+    double r = a - (double)c; /* exact */
+    double y = r * r, y2 = y * y;
+    /* Estrin's scheme: shorter dependency chains than Horner's */
+    double P = (654729075.0 + 91891800.0 * y) + (2837835.0 + 25740.0 * y) * y2
+               + 55.0 * (y2 * y2);
+    double Q = (654729075.0 + 310134825.0 * y) + (18918900.0 + 315315.0 * y) * y2
+               + (1485.0 + y) * (y2 * y2);
+    double t = r * P / Q;
+    if (c > 0) t = (t + TANH_INT[c]) / (1.0 + t * TANH_INT[c]);
+    return x < 0.0 ? -t : t;
+}
+
 /* tanh instead of sgn keeps friction well posed at w = 0: no chattering at reversals. */
-static double smooth_sign(double w, double w_stick) { return tanh(w / w_stick); }
+static double smooth_sign(double w, double w_stick) { return portable_tanh(w / w_stick); }
 
 /* Load machine: active torque plus a passive torque that opposes the load speed. */
 double tm_load_torque(double w2, double mLa, double mLp, double w_stick)
@@ -46,9 +79,10 @@ static void rhs(const double *x, double me_cmd, double mLa, double mLp,
     double ws = p->w_stick;
     /* eq. 4 */
     double ms = tm_shaft_torque(x[TM_MSD], p->eps);
+    double sgn2 = smooth_sign(x[TM_W2], ws); /* friction and passive load share it */
     double mf1 = p->mf1_c * smooth_sign(x[TM_W1], ws) + p->mf1_v * x[TM_W1];
-    double mf2 = p->mf2_c * smooth_sign(x[TM_W2], ws) + p->mf2_v * x[TM_W2];
-    double mL = tm_load_torque(x[TM_W2], mLa, mLp, ws);
+    double mf2 = p->mf2_c * sgn2 + p->mf2_v * x[TM_W2];
+    double mL = mLa + mLp * sgn2; /* tm_load_torque */
     /* eq. 1: T1 dw1/dt = me - ms - mf1 */
     dx[TM_W1] = (x[TM_ME] - ms - mf1) / p->T1;
     /* eq. 2: T2 dw2/dt = ms - mL - mf2 */
