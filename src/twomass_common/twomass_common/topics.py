@@ -15,14 +15,17 @@ __all__ = [
     "CLOCK",
     "COMMAND",
     "COMMAND_NAMES",
+    "DIAGNOSTICS",
     "ESTIMATE_NAMES",
     "ESTIMATE_PREFIX",
     "EVENTS",
     "JOINT_STATE",
+    "LAUNCH_HOSTS",
     "MEASUREMENT",
     "MEASUREMENT_NAMES",
     "REFERENCE",
     "REFERENCE_NAMES",
+    "RUN_END",
     "RUN_INFO",
     "STATE",
     "STATE_NAMES",
@@ -55,6 +58,15 @@ ESTIMATE_NAMES: Final = ("w2", "ms")
 RUN_INFO: Final = "/twomass/run_info"
 # std_msgs/String, one JSON record per event of the run (a change of feedback source).
 EVENTS: Final = "/twomass/events"
+# diagnostic_msgs/DiagnosticArray: period jitter and missed deadlines (real time), faults.
+DIAGNOSTICS: Final = "/diagnostics"
+# std_msgs/String, latched: the plant's JSON record of how its run ended (samples,
+# simulated and wall-clock time), published once before it exits 0.
+RUN_END: Final = "/twomass/run_end"
+# std_msgs/String, latched, one JSON record per launcher of a run (twomass_bringup.hosts):
+# when it started, the coordinator's run record and run id, each joiner's readiness, and
+# how the run ended on each host.
+LAUNCH_HOSTS: Final = "/twomass/launch/hosts"
 
 
 def estimate_topic(name: str) -> str:

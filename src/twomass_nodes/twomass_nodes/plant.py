@@ -112,6 +112,8 @@ class PlantNode(SampleNode):
         self.join.paused = True  # until the run starts
         self._clock_pub = None if self.realtime else self.create_publisher(Clock, topics.CLOCK,
                                                                         CLOCK_QOS)
+        # Latched: the launcher takes the run's wall-clock time from it after the exit.
+        self._run_end = self.create_publisher(String, topics.RUN_END, EVENTS_QOS)
         self._meas = self.sample_publisher(topics.MEASUREMENT)
         self._state = self.sample_publisher(topics.STATE)
         self.raw_subscription(topics.COMMAND, self._on_command)
@@ -175,6 +177,8 @@ class PlantNode(SampleNode):
             self.k += 1
             if self.k >= self.n and not self.keep_running:
                 wall = time.perf_counter() - self._t_wall0
+                self._run_end.publish(String(data=json.dumps(
+                    {"samples": self.n, "simulated": self.n * self.Ts, "wall": wall})))
                 self.finish(0, f"run complete: {self.n} samples, {self.n * self.Ts:.3f} s "
                             f"simulated in {wall:.3f} s "
                             f"({self.n * self.Ts / max(wall, 1e-9):.2f}x real time)")

@@ -26,6 +26,8 @@ from rclpy.subscription import Subscription
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
+from twomass_common.environment import ENV_CPUS, ENV_PRIORITY
+from twomass_common.topics import DIAGNOSTICS
 from twomass_nodes.executor import IDLE_TIMEOUT
 from twomass_nodes.params import declare_value
 from twomass_nodes.qos import DIAGNOSTICS_QOS, LIVE_QOS, SAMPLE_QOS
@@ -35,11 +37,7 @@ __all__ = ["DIAGNOSTICS", "MODES", "SampleNode", "realtime_setup", "spin_togethe
            "summary_values"]
 
 MODES = ("lockstep", "realtime")
-DIAGNOSTICS = "/diagnostics"
 DIAG_PERIOD = 1.0  # s of wall-clock time between two reports
-# Set by the launcher (--realtime-priority, --cpus) for the sample node processes.
-ENV_PRIORITY = "TWOMASS_RT_PRIORITY"
-ENV_CPUS = "TWOMASS_CPUS"
 ENV_GC = "TWOMASS_GC"  # real time: "idle" (default) collects between periods, "auto" as usual
 # Real time: the collector runs only in idle time, when at least this much is left
 # before the next period (a young collection takes some tens of us here).

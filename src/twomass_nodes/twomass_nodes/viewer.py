@@ -51,7 +51,7 @@ VIEW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
 _PREFIX = "/twomass/"
-_OTHERS = ("/diagnostics",)
+_OTHERS = (topics.DIAGNOSTICS,)
 # Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
 _STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
                           "diagnostic_msgs/msg/DiagnosticArray"})

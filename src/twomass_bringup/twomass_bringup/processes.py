@@ -1,0 +1,197 @@
+"""The launcher's node processes: start each one, start again, find the dead, stop all.
+
+Every process runs in its own session (the launcher decides the stop order) with its
+output in a log file, and gets SIGTERM when the launcher goes away, however it ends.
+A graph's shared process (``process: NAME``) runs several nodes in one
+``twomass-nodes`` and counts as all of them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+import yaml
+
+from twomass_bringup.graph import NodeLaunch
+from twomass_common.errors import ConfigError
+
+__all__ = ["RECORDER_DRAIN", "STOP_TIMEOUT", "Proc", "Processes", "exit_text"]
+
+STOP_TIMEOUT = 10.0  # s a node has to exit after SIGINT before it is killed
+RECORDER_DRAIN = 0.5  # s between the last node's exit and stopping the recorder
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the launcher goes away, however it ends (Linux)."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+def exit_text(code: int) -> str:
+    """A process's exit status in words: ``exit code 1``, ``killed by SIGKILL``."""
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+@dataclass
+class Proc:
+    """One started process: its node (or nodes), its command line and its log."""
+
+    spec: NodeLaunch  # its node; a shared process: its plant, if any, else its first node
+    popen: subprocess.Popen[bytes]
+    log: Path
+    members: list[NodeLaunch] = field(default_factory=list)  # a shared process: its nodes
+    argv: list[str] = field(default_factory=list)
+    respawns: int = 0
+
+    @property
+    def required(self) -> bool:
+        """Whether its death ends the run (a shared process: if any of its nodes is)."""
+        return any(m.required for m in self.members or [self.spec])
+
+    @property
+    def fqns(self) -> list[str]:
+        """The nodes this process runs."""
+        return [m.fqn for m in self.members] or [self.spec.fqn]
+
+    @property
+    def label(self) -> str:
+        """How messages name it: ``node /plant`` or ``process fast (nodes /plant, ...)``."""
+        if not self.members:
+            return f"node {self.spec.fqn}"
+        return f"process {self.spec.process} (nodes {', '.join(self.fqns)})"
+
+    def tail(self, n: int = 3) -> str:
+        """The last ``n`` non-empty lines of the node's output."""
+        try:
+            lines = [ln for ln in self.log.read_text(errors="replace").splitlines()
+                     if ln.strip()]
+        except OSError:
+            return ""
+        return " | ".join(lines[-n:])
+
+
+class Processes:
+    """The node processes this host runs."""
+
+    def __init__(self, local: list[NodeLaunch], run_dir: Path, say: Callable[[str], None],
+                 env: dict[str, dict[str, str]] | None = None):
+        self.local = local  # what this host starts
+        self.env = env or {}  # extra environment of a process, by its (main) node's fqn
+        self.run_dir = run_dir
+        self.say = say
+        self.procs: list[Proc] = []
+        self.gone: list[Proc] = []  # processes not required that died during the run
+
+    def start(self) -> None:
+        """Start every node process (own session: the launcher decides the stop order).
+
+        The nodes of a shared process start together, where its first node is listed.
+        """
+        bin_dir = Path(sys.executable).parent
+        pfiles: dict[str, Path] = {}
+        for spec in self.local:
+            pfile = pfiles[spec.fqn] = self.run_dir / f"{spec.name}.params.yaml"
+            pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": spec.parameters}},
+                                            sort_keys=False))
+        started: set[str] = set()
+        for spec in self.local:
+            if not spec.process:
+                argv = spec.argv(pfiles[spec.fqn], bin_dir)
+                p = self._popen(argv, self.run_dir / f"{spec.name}.log", spec, [],
+                                f"node {spec.fqn}")
+                self.say(f"started {spec.fqn} ({Path(argv[0]).name}, pid {p.popen.pid})")
+            elif spec.process not in started:
+                started.add(spec.process)
+                members = [m for m in self.local if m.process == spec.process]
+                argv = [str(bin_dir / "twomass-nodes")]
+                for m in members:
+                    argv += ["--node", Path(m.executable).name, *m.ros_args(pfiles[m.fqn])]
+                main = next((m for m in members if m.role == "plant"), members[0])
+                p = self._popen(argv, self.run_dir / f"process_{spec.process}.log", main,
+                                members, f"process {spec.process}")
+                self.say(f"started {', '.join(p.fqns)} (process {spec.process}, "
+                         f"twomass-nodes, pid {p.popen.pid})")
+
+    def _popen(self, argv: list[str], log: Path, spec: NodeLaunch,
+               members: list[NodeLaunch], what: str) -> Proc:
+        """Start one process with its output in ``log``; ``what`` names it on failure."""
+        fh: IO[bytes] = open(log, "wb")  # noqa: SIM115  (the child keeps it)
+        extra = self.env.get(spec.fqn)
+        try:
+            popen = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True,
+                                     preexec_fn=_die_with_parent,
+                                     env={**os.environ, **extra} if extra else None)
+        except OSError as exc:
+            raise ConfigError(f"{what}: cannot start {argv[0]!r} ({exc.strerror})") from None
+        finally:
+            fh.close()
+        proc = Proc(spec, popen, log, members, list(argv))
+        self.procs.append(proc)
+        return proc
+
+    def pids(self) -> dict[str, int]:
+        """The process id of every node started here, by its full name."""
+        return {fqn: p.popen.pid for p in self.procs for fqn in p.fqns}
+
+    def respawn(self, p: Proc) -> Proc:
+        """Start a dead process again with the same command line (its log continues)."""
+        self.procs.remove(p)
+        new = self._popen(p.argv, p.log.with_suffix(f".{p.respawns + 1}.log"), p.spec,
+                          p.members, p.label)
+        new.respawns = p.respawns + 1
+        return new
+
+    def let_go(self, p: Proc) -> None:
+        """Stop watching a dead process the run does not need."""
+        self.procs.remove(p)
+        self.gone.append(p)
+
+    def dead(self, allow: str = "") -> Proc | None:
+        """The first process that has exited (other than the one named ``allow``)."""
+        for p in self.procs:
+            if allow not in p.fqns and p.popen.poll() is not None:
+                return p
+        return None
+
+    def lost(self) -> list[Proc]:
+        """Processes not required by the run that have exited."""
+        return [p for p in self.procs if not p.required and p.popen.poll() is not None]
+
+    def stop(self) -> list[str]:
+        """SIGINT every node still running, the recorder last; kill what does not exit."""
+        late: list[str] = []
+        groups = [[p for p in self.procs if p.spec.role != "recorder"],
+                  [p for p in self.procs if p.spec.role == "recorder"]]
+        for i, group in enumerate(groups):
+            if i and group:
+                # The others waited for the recorder to acknowledge their last samples;
+                # give it a moment to take them from its queue before it closes the bag.
+                time.sleep(RECORDER_DRAIN)
+            for p in group:
+                if p.popen.poll() is None:
+                    p.popen.send_signal(signal.SIGINT)
+            end = time.monotonic() + STOP_TIMEOUT
+            for p in group:
+                try:
+                    p.popen.wait(timeout=max(end - time.monotonic(), 0.1))
+                except subprocess.TimeoutExpired:
+                    p.popen.kill()
+                    p.popen.wait()
+                    late.append(p.spec.fqn)
+        return late
