@@ -14,6 +14,7 @@ import json
 import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from twomass_bringup.graph import NodeLaunch
@@ -29,6 +30,22 @@ LAUNCHER_PREFIX = "twomass_launch_"  # node name of a launcher that starts a pla
 _OWN: set[str] = set()
 
 
+def _process_start_us() -> int:
+    """When this process started, in us since the epoch (now, where /proc does not say).
+
+    The process's start, not the moment its run is planned: importing and planning take
+    seconds on a loaded machine, long enough to swap two launchers started 0.3 s apart.
+    """
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        ticks = int(fields[19])  # starttime: clock ticks after boot
+        since = time.clock_gettime_ns(time.CLOCK_BOOTTIME) - ticks * 10**9 // os.sysconf(
+            "SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        since = 0
+    return (time.time_ns() - since) // 1000
+
+
 class Discovery:
     """The launcher's node and its executor, for the graph ``nodes`` (``local`` start here)."""
 
@@ -39,7 +56,7 @@ class Discovery:
         self.executor: Any = None
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.run_end: dict[str, Any] | None = None  # the plant's end-of-run record
-        self.started = time.time_ns() // 1000  # us: orders launchers that start together
+        self.started = _process_start_us()  # orders launchers that start together
 
     def open(self, realtime: bool, prefix: str = LAUNCHER_PREFIX) -> None:
         """Create the node: graph queries, run_info, parameter client."""

@@ -68,7 +68,7 @@ OTHERS_WAIT = 0.5
 OTHERS_WAIT_NETWORK = 2.0
 # s more, at most, for a launcher seen on the domain to say when it started (its latched
 # message follows its node's discovery closely); one still silent counts as earlier.
-HEAR_WAIT = 1.0
+HEAR_WAIT = 3.0
 REMOTE_CHECK = 1.0  # s between two looks whether the other hosts' nodes are still up
 END_ACK = 3.0  # s the coordinator waits for the joiners to acknowledge the end of the run
 JOIN_END_ACK = 1.0  # s a joining host waits for the coordinator to acknowledge its end
