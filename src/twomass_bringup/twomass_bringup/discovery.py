@@ -10,6 +10,7 @@ serves the launcher's parameter client and publishers.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import time
@@ -30,6 +31,7 @@ LAUNCHER_PREFIX = "twomass_launch_"  # node name of a launcher that starts a pla
 _OWN: set[str] = set()
 
 
+@functools.cache
 def _process_start_us() -> int:
     """When this process started, in us since the epoch (now, where /proc does not say).
 

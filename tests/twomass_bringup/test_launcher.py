@@ -1,0 +1,43 @@
+"""What the launcher refuses before it starts anything, and how it names a busy domain."""
+
+from __future__ import annotations
+
+import pytest
+
+from twomass_bringup.graph import NodeLaunch
+from twomass_bringup.launcher import LaunchResult, _busy_domain, _one_per_role, run_graph
+from twomass_common.errors import ConfigError
+from twomass_sim.runconfig import resolve
+
+
+def test_bad_domain_and_run_id_are_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A ROS_DOMAIN_ID out of range and a run id that is no name: one line each."""
+    cfg = resolve(scenario="step")
+    monkeypatch.setenv("ROS_DOMAIN_ID", "233")
+    with pytest.raises(ConfigError, match=r"ROS_DOMAIN_ID='233': expected an integer"):
+        run_graph(cfg, scenario="step")
+    monkeypatch.setenv("ROS_DOMAIN_ID", "161")
+    with pytest.raises(ConfigError, match=r"--run-id '1x': expected a letter"):
+        run_graph(cfg, scenario="step", run_id="1x")
+
+
+def test_two_nodes_in_one_role_are_refused() -> None:
+    """Two controllers in one graph: refused, naming both."""
+    nodes = [NodeLaunch(n, "", "controller", "twomass-controller", {}, {}, (), [], [])
+             for n in ("controller", "controller2")]
+    with pytest.raises(ConfigError, match=r"graph 'g': two controller nodes \(/controller "
+                                          r"and /controller2\)"):
+        _one_per_role(nodes, "g")
+
+
+def test_busy_domain_names_what_was_found_and_a_free_domain() -> None:
+    """The refusal lists at most four findings and suggests the next domain."""
+    msg = _busy_domain("232", [f"/n{i}" for i in range(6)])
+    assert "ROS_DOMAIN_ID=232 (found /n0, /n1, /n2, /n3)" in msg
+    assert msg.endswith("e.g. ROS_DOMAIN_ID=0 twomass launch ...")
+
+
+def test_real_time_factor() -> None:
+    """Simulated over wall-clock time; 0 before the run has a wall time."""
+    assert LaunchResult(0, 1000, 0.5, samples_time=1.0).rtf == 2.0
+    assert LaunchResult(1, 1000, 0.0, samples_time=1.0).rtf == 0.0
