@@ -70,7 +70,9 @@ class Discovery:
 
         if not rclpy.ok():
             rclpy.init(args=[])
-        self.node = rclpy.create_node(f"{prefix}{self.started}_{os.getpid()}")
+        # Unique on the domain, a new one for each run of this process; nothing reads
+        # the start order from it (that is said on topics.LAUNCH_HOSTS).
+        self.node = rclpy.create_node(f"{prefix}{time.time_ns() // 1000}_{os.getpid()}")
         _OWN.add(self.node.get_fully_qualified_name())
         self.executor = make_executor()
         self.executor.add_node(self.node)
