@@ -40,6 +40,7 @@ import yaml
 
 from twomass_bringup import graph as graphs
 from twomass_bringup.discovery import Discovery
+from twomass_bringup.domainlock import busy_domain, domain_lock
 from twomass_bringup.graph import NodeLaunch
 from twomass_bringup.hosts import (
     COORDINATOR,
@@ -125,10 +126,23 @@ def run_graph(cfg: RunConfig, *, scenario: str, graph: str = "default",
     host then refuses any other run). ``realtime_priority`` (SCHED_FIFO, 0: normal) and
     ``cpus`` (``auto``, ``none``, ``NAME=CPU,...``) apply to the sample node processes.
     """
-    out = say or (lambda s: print(f"twomass launch: {s}", flush=True))
     dom = os.environ.get("ROS_DOMAIN_ID", "0")
     if not (dom.isdigit() and 0 <= int(dom) <= 232):
         raise ConfigError(f"ROS_DOMAIN_ID={dom!r}: expected an integer from 0 to 232")
+    with domain_lock(dom, whole_graph=nodes is None):
+        return _run_graph(cfg, dom, scenario=scenario, graph=graph, mode=mode, rate=rate,
+                          record=record, keep_running=keep_running, storage=storage,
+                          ready_timeout=ready_timeout, nodes=nodes, run_id=run_id,
+                          realtime_priority=realtime_priority, cpus=cpus, say=say)
+
+
+def _run_graph(cfg: RunConfig, dom: str, *, scenario: str, graph: str, mode: str,
+               rate: float, record: str | None, keep_running: bool, storage: str,
+               ready_timeout: float, nodes: Sequence[str] | None, run_id: str | None,
+               realtime_priority: int, cpus: str | None,
+               say: Callable[[str], None] | None) -> LaunchResult:
+    """``run_graph`` once the domain is checked and this machine's lock of it is held."""
+    out = say or (lambda s: print(f"twomass launch: {s}", flush=True))
     if run_id is not None and not _RUN_ID.match(run_id):
         raise ConfigError(f"--run-id {run_id!r}: expected a letter, then letters, digits "
                           "and _ (at most 64), e.g. the id the coordinating host printed")
@@ -252,7 +266,7 @@ class _Run:
                 _died(res, d, "while starting")
                 return False
             if dup := ros.duplicates():
-                res.message = _busy_domain(self.dom, dup)
+                res.message = busy_domain(self.dom, dup)
                 return False
             said = hosts.said.get(coordinator) if hosts is not None and coordinator else None
             if said is not None and said.end:
@@ -268,7 +282,7 @@ class _Run:
                 return False
             ros.spin(0.1)
         if dup := ros.duplicates():
-            res.message = _busy_domain(self.dom, dup)
+            res.message = busy_domain(self.dom, dup)
             return False
         return True
 
@@ -294,7 +308,7 @@ class _Run:
         # one seen here started.
         ros.spin_until(lambda: not hosts.unheard(ros.launchers()), HEAR_WAIT)
         if others := ros.others(lambda name: hosts.started_before(name, ros.started)):
-            raise ConfigError(_busy_domain(self.dom, others))
+            raise ConfigError(busy_domain(self.dom, others))
         hosts.say(kind=COORDINATOR, run_id=self.run_id, graph=self.spec.name, mode=mode,
                   record=json.loads(json.dumps(cfg.record())),
                   nodes=[p.fqn for p in procs.local])
@@ -428,7 +442,7 @@ class _Run:
                 "discovery range that reaches it, e.g. "
                 "ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET)")
         if len(coords) > 1:
-            raise ConfigError(_busy_domain(self.dom, [
+            raise ConfigError(busy_domain(self.dom, [
                 f"coordinating launchers {', '.join(c.launcher for c in coords)}"]))
         return coords[0]
 
@@ -467,7 +481,7 @@ class _Run:
                               f"{boss} ({diff}); expected the same graph, mode and "
                               "run options on every host")
         if others := ros.others_joining():
-            raise ConfigError(_busy_domain(self.dom, others))
+            raise ConfigError(busy_domain(self.dom, others))
         self.run_id = coord.run_id
         self._set_run_id()
         theirs = set(coord.nodes)
@@ -526,14 +540,6 @@ def _host_tag() -> str:
     """This host's name as a node-name suffix (letters, digits and _)."""
     tag = re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname()) or "host"
     return tag if tag[0].isalpha() else "h" + tag
-
-
-def _busy_domain(dom: str, found: list[str]) -> str:
-    """The refusal when another graph runs on this domain, with how to pick another."""
-    other = (int(dom) + 1) % 233 if dom.isdigit() else 1
-    return (f"another twomass graph is running on ROS_DOMAIN_ID={dom} (found "
-            f"{', '.join(found[:4])}); stop it, or give this run a domain of its own, "
-            f"e.g. ROS_DOMAIN_ID={other} twomass launch ...")
 
 
 def _one_per_role(nodes: list[NodeLaunch], graph: str) -> None:

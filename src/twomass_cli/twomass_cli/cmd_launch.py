@@ -45,6 +45,14 @@ def _names(nodes: str | None) -> list[str] | None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from twomass_bringup.domainlock import domain_lock
+
+    # Held from the first moment, before the launcher's imports (twomass_bringup.domainlock).
+    with domain_lock(os.environ.get("ROS_DOMAIN_ID", "0"), whole_graph=args.nodes is None):
+        return _launch(args)
+
+
+def _launch(args: argparse.Namespace) -> int:
     from twomass_bringup.launcher import run_graph
 
     check_options(args.rate, args.record)

@@ -1,0 +1,81 @@
+"""This machine's lock of a ROS domain: one whole graph, or the parts of one run."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from twomass_bringup import domainlock
+from twomass_bringup.domainlock import domain_lock
+from twomass_common.errors import ConfigError
+
+HOLD = """
+import sys, time
+from pathlib import Path
+from twomass_bringup import domainlock
+domainlock.LOCK_DIR = Path(sys.argv[1])
+with domainlock.domain_lock("77", whole_graph=sys.argv[2] == "whole"):
+    print("held", flush=True)
+    time.sleep(60)
+"""
+Holder = Callable[[str], "subprocess.Popen[str]"]
+
+
+@pytest.fixture
+def holder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Holder]:
+    """Start another process that holds domain 77's lock, whole or shared; kill it after."""
+    monkeypatch.setattr(domainlock, "LOCK_DIR", tmp_path)
+    procs: list[subprocess.Popen[str]] = []
+
+    def start(kind: str) -> subprocess.Popen[str]:
+        p = subprocess.Popen([sys.executable, "-c", HOLD, str(tmp_path), kind],
+                             stdout=subprocess.PIPE, text=True)
+        assert p.stdout is not None and p.stdout.readline().strip() == "held"
+        procs.append(p)
+        return p
+
+    yield start
+    for p in procs:
+        p.kill()
+        p.wait()
+
+
+def test_a_whole_graph_excludes_another_launch(holder: Holder) -> None:
+    """While another process runs a whole graph on the domain, no launch gets the lock."""
+    holder("whole")
+    for whole in (True, False):
+        with pytest.raises(ConfigError, match="ROS_DOMAIN_ID=77"), \
+                domain_lock("77", whole_graph=whole):
+            pass
+
+
+def test_parts_of_a_run_coexist_but_exclude_a_whole_graph(holder: Holder) -> None:
+    """Two --nodes launches share the lock; a whole graph beside them is refused."""
+    holder("part")
+    with domain_lock("77", whole_graph=False):
+        pass
+    with pytest.raises(ConfigError, match="another twomass launch on this machine"), \
+            domain_lock("77", whole_graph=True):
+        pass
+
+
+def test_the_lock_goes_with_its_process(holder: Holder) -> None:
+    """A killed holder leaves nothing behind; the lock is re-entrant within one process."""
+    p = holder("whole")
+    p.kill()
+    p.wait()
+    with domain_lock("77", whole_graph=True), domain_lock("77", whole_graph=True):
+        pass
+
+
+def test_an_invalid_domain_takes_no_lock(tmp_path: Path,
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """A domain that is not a number is left to the launcher's own check."""
+    monkeypatch.setattr(domainlock, "LOCK_DIR", tmp_path)
+    with domain_lock("../x", whole_graph=True):
+        pass
+    assert list(tmp_path.iterdir()) == []
