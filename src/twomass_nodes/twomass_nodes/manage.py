@@ -12,7 +12,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,8 @@ from std_srvs.srv import Trigger
 
 from twomass_common import topics
 from twomass_common.errors import ConfigError
-from twomass_nodes.paramclient import _wait, get_parameters, set_parameter
+from twomass_nodes.executor import spin_until
+from twomass_nodes.paramclient import get_parameters, set_parameter, wait_for
 from twomass_nodes.qos import LATCHED_QOS
 
 __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "find",
@@ -73,26 +73,24 @@ def _call(node: Node, ex: Executor, srv_type: Any, service: str, request: Any,
     """Call ``service`` and return the answer; a missing or silent service is a ConfigError."""
     client = node.create_client(srv_type, service)
     try:
-        end = time.monotonic() + timeout
-        while not client.service_is_ready():
-            if time.monotonic() > end:
-                raise ConfigError(f"service {service} not found within {timeout:g} s")
-            ex.spin_once(timeout_sec=0.05)
-        return _wait(ex, client.call_async(request), timeout, service)
+        # Discovery runs on DDS's own threads: waiting needs no spinning.
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise ConfigError(f"service {service} not found within {timeout:g} s")
+        return wait_for(ex, client.call_async(request), timeout, service)
     finally:
         node.destroy_client(client)
 
 
 def controller_fqn(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> str:
     """The controller's node name; a ConfigError if no graph runs on this domain."""
-    end = time.monotonic() + timeout
-    while True:
-        names = [_fqn(n, ns) for n, ns in node.get_node_names_and_namespaces()
-                 if n == "controller"]
-        if names or time.monotonic() > end:
-            break
-        ex.spin_once(timeout_sec=0.1)  # discovery is slow on a busy machine
-    if not names:
+    names: list[str] = []
+
+    def found() -> bool:
+        names[:] = [_fqn(n, ns) for n, ns in node.get_node_names_and_namespaces()
+                    if n == "controller"]
+        return bool(names)
+
+    if not spin_until(ex, found, timeout):  # discovery is slow on a busy machine
         dom = os.environ.get("ROS_DOMAIN_ID", "0")
         raise ConfigError(f"no controller on ROS_DOMAIN_ID={dom}: start a graph first "
                           "(twomass launch --keep-running ...)")
@@ -150,14 +148,15 @@ def describe_all(node: Node, ex: Executor) -> list[EstimatorInfo]:
 
 def find(node: Node, ex: Executor, name: str) -> str:
     """The node of estimator ``name``; a ConfigError listing the running ones."""
-    end = time.monotonic() + SERVICE_WAIT
-    while True:
-        for fqn in _managed_nodes(node):
-            if describe(node, ex, fqn).get("name") == name:
-                return fqn
-        if time.monotonic() > end:
-            break
-        ex.spin_once(timeout_sec=0.2)  # discovery of services trickles in on a busy machine
+    hit: list[str] = []
+
+    def found() -> bool:
+        hit[:] = [f for f in _managed_nodes(node) if describe(node, ex, f).get("name") == name]
+        return bool(hit)
+
+    # Discovery of services trickles in on a busy machine.
+    if spin_until(ex, found, SERVICE_WAIT):
+        return hit[0]
     have = [e.name for e in describe_all(node, ex)]
     raise ConfigError(f"no estimator {name!r} in the running graph (running: "
                       f"{', '.join(have) or 'none'}; start it with 'twomass estimator start "
@@ -184,9 +183,7 @@ def run_info(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> dict[st
 
     sub = node.create_subscription(String, topics.RUN_INFO, on_info, LATCHED_QOS)
     try:
-        end = time.monotonic() + timeout
-        while not got and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
+        spin_until(ex, lambda: bool(got), timeout)
     finally:
         node.destroy_subscription(sub)
     if not got:
@@ -249,13 +246,12 @@ def wait_for_estimate(node: Node, ex: Executor, name: str, proc: subprocess.Pope
 
     sub = node.create_subscription(JointState, topics.estimate_topic(name), on_estimate, qos)
     try:
-        end = time.monotonic() + timeout
-        while not got:
-            if proc is not None and proc.poll() is not None:
+        ended = (lambda: False) if proc is None else (lambda: proc.poll() is not None)
+        spin_until(ex, lambda: bool(got) or ended(), timeout)
+        if not got:
+            if ended():
                 return None
-            if time.monotonic() > end:
-                raise ConfigError(f"estimator {name}: no estimate within {timeout:g} s")
-            ex.spin_once(timeout_sec=0.02)
+            raise ConfigError(f"estimator {name}: no estimate within {timeout:g} s")
     finally:
         node.destroy_subscription(sub)
     return got[0]
@@ -282,15 +278,11 @@ def use(node: Node, ex: Executor, source: str, timeout: float = 10.0) -> float:
     sub = node.create_subscription(JointState, topics.COMMAND, on_command, qos)
     try:
         set_parameter(node, ex, ctrl, "feedback", source)
-        end = time.monotonic() + timeout
-        while not got:
-            if time.monotonic() > end:
-                last = _last_event(node, ex)
-                why = f"; the controller's last event: {last}" if last else \
-                    " (is the run going?)"
-                raise ConfigError(f"{ctrl} accepted feedback {source} but no command used it "
-                                  f"within {timeout:g} s{why}")
-            ex.spin_once(timeout_sec=0.02)
+        if not spin_until(ex, lambda: bool(got), timeout):
+            last = _last_event(node, ex)
+            why = f"; the controller's last event: {last}" if last else " (is the run going?)"
+            raise ConfigError(f"{ctrl} accepted feedback {source} but no command used it "
+                              f"within {timeout:g} s{why}")
     finally:
         node.destroy_subscription(sub)
     return got[0]
@@ -312,9 +304,7 @@ def _last_event(node: Node, ex: Executor) -> str:
 
     sub = node.create_subscription(String, topics.EVENTS, on_event, EVENTS_QOS)
     try:
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
+        spin_until(ex, lambda: False, 1.0)  # the latched history arrives within it
     finally:
         node.destroy_subscription(sub)
     if not got:

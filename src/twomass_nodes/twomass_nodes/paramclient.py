@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import yaml
@@ -15,37 +14,33 @@ from rclpy.task import Future
 
 from twomass_common.errors import ConfigError
 
-__all__ = ["get_parameters", "list_parameters", "parse_value", "set_parameter"]
+__all__ = ["get_parameters", "list_parameters", "parse_value", "set_parameter", "value_text",
+           "wait_for"]
 
 
-def _wait(executor: Executor, future: Future, timeout: float, what: str) -> Any:
+def wait_for(executor: Executor, future: Future, timeout: float, what: str) -> Any:
     """Spin until ``future`` is done; a timeout is a ConfigError naming ``what``."""
-    end = time.monotonic() + timeout
-    while not future.done():
-        left = end - time.monotonic()
-        if left <= 0:
-            raise ConfigError(f"{what}: no answer within {timeout:g} s")
-        executor.spin_once(timeout_sec=min(left, 0.1))
+    executor.spin_until_future_complete(future, timeout_sec=timeout)
+    if not future.done():
+        raise ConfigError(f"{what}: no answer within {timeout:g} s")
     return future.result()
 
 
-def _client(node: Node, executor: Executor, target: str, timeout: float) -> AsyncParameterClient:
+def _client(node: Node, target: str, timeout: float) -> AsyncParameterClient:
     """A parameter client of ``target`` whose services are up."""
     client = AsyncParameterClient(node, target)
-    end = time.monotonic() + timeout
-    while not client.services_are_ready():
-        if time.monotonic() > end:
-            raise ConfigError(f"node {target!r} not found (no parameter services within "
-                              f"{timeout:g} s; see 'twomass node list')")
-        executor.spin_once(timeout_sec=0.1)
+    # Discovery runs on DDS's own threads: waiting needs no spinning.
+    if not client.wait_for_services(timeout_sec=timeout):
+        raise ConfigError(f"node {target!r} not found (no parameter services within "
+                          f"{timeout:g} s; see 'twomass node list')")
     return client
 
 
 def list_parameters(node: Node, executor: Executor, target: str,
                     timeout: float = 5.0) -> list[str]:
     """Names of every parameter of node ``target``."""
-    client = _client(node, executor, target, timeout)
-    res = _wait(executor, client.list_parameters([], 0), timeout, f"{target} list")
+    client = _client(node, target, timeout)
+    res = wait_for(executor, client.list_parameters([], 0), timeout, f"{target} list")
     return sorted(res.result.names)
 
 
@@ -53,8 +48,8 @@ def get_parameters(node: Node, executor: Executor, target: str, names: list[str]
                    timeout: float = 5.0, *,
                    client: AsyncParameterClient | None = None) -> dict[str, Any]:
     """Values of ``names`` on node ``target``; an undeclared name is a ConfigError."""
-    client = client or _client(node, executor, target, timeout)
-    res = _wait(executor, client.get_parameters(names), timeout, f"{target} get")
+    client = client or _client(node, target, timeout)
+    res = wait_for(executor, client.get_parameters(names), timeout, f"{target} get")
     if len(res.values) != len(names):
         # rclpy answers with no values at all when one of the names is not declared.
         have = list_parameters(node, executor, target, timeout)
@@ -87,14 +82,14 @@ def parse_value(text: str, like: Any) -> Any:
 def set_parameter(node: Node, executor: Executor, target: str, name: str, text: str,
                   timeout: float = 5.0) -> Any:
     """Set ``name`` on ``target`` from its text form; a refusal is a ConfigError with why."""
-    client = _client(node, executor, target, timeout)
+    client = _client(node, target, timeout)
     current = get_parameters(node, executor, target, [name], timeout, client=client)[name]
     value = parse_value(text, current)
     try:
         prm = Parameter(name, value=value)
     except (TypeError, ValueError):
         raise ConfigError(f"{name} = {text!r}: not a parameter value") from None
-    res = _wait(executor, client.set_parameters([prm]), timeout, f"{target} set")
+    res = wait_for(executor, client.set_parameters([prm]), timeout, f"{target} set")
     result = res.results[0]
     if not result.successful:
         raise ConfigError(f"{target} refused {name} = {text}: {result.reason}")

@@ -28,6 +28,7 @@ from twomass_common.errors import BagError
 __all__ = ["PlayOptions", "Player", "play"]
 
 _DEPTH = 1000  # per-publisher history: a slow subscriber must not lose messages
+_SLEPT = 0.001  # s at the end of a wait spent in time.sleep, for a punctual publish
 
 
 @dataclass
@@ -87,10 +88,12 @@ class Player:
         from rosgraph_msgs.msg import Clock
         from std_srvs.srv import SetBool
 
+        from twomass_nodes.executor import spin_until
         from twomass_nodes.recorder import message_class
 
         opts.validate()
         self.node, self.executor, self.opts = node, executor, opts
+        self._spin_until = spin_until
         self.path = Path(path)
         self.reader = open_reader(self.path)
         self.conns = select_connections(self.reader, self.path, opts.topics, opts.clock)
@@ -161,8 +164,8 @@ class Player:
     def _spin_for(self, seconds: float) -> None:
         """Serve callbacks (the pause service) for ``seconds`` of wall time."""
         end = time.perf_counter() + seconds
-        while (left := end - time.perf_counter()) > 0.002:
-            self.executor.spin_once(timeout_sec=min(left - 0.001, 0.05))
+        # The last ms asleep: a spin_once ends up to about a ms later than it was asked to.
+        self._spin_until(self.executor, lambda: False, seconds - _SLEPT)
         if (left := end - time.perf_counter()) > 0:
             time.sleep(left)
 

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
 import struct
 import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import (
     InvalidParameterTypeException,
@@ -24,8 +24,7 @@ from rclpy.exceptions import (
     NameValidationException,
     ParameterException,
 )
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import Executor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -37,8 +36,9 @@ from rosbags.interfaces import Qos
 from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
 from twomass_common import topics
 from twomass_common.errors import BagError, ConfigError, TwomassError
-from twomass_nodes.executor import init_or_refuse
+from twomass_nodes.executor import run_nodes, spin_until
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
+from twomass_nodes.simtime import drop_clock_subscription
 
 __all__ = ["RecorderNode", "main", "message_class"]
 
@@ -104,11 +104,15 @@ class RecorderNode(Node):
                                         "looks for new topics", unit="s", lo=1e-3, hi=3600.0))
         # Topics that appear while the run goes on (an estimator started into it), as
         # ``ros2 bag record -a`` picks them up.
-        self.prefixes = tuple(str(t) for t in self.declare_parameter(
-            "topic_prefixes", [""]).value or [] if t)
+        self.prefixes = tuple(str(t) for t in declare_value(
+            self, "topic_prefixes", [""], "topics that begin with one of these are recorded "
+            "too, also when they appear later (empty: none)") or [] if t)
         # Set by the launcher: the run record of any other run is refused.
-        self.run_id = str(self.declare_parameter("run_id", "").value)
+        self.run_id = str(declare_value(
+            self, "run_id", "", "the run to record: a /twomass/run_info record of another "
+            "run ends the recording with an error (empty: any run)"))
         self.failure = ""
+        self._stopping = False
         if not output:
             raise BagError("recorder: parameter 'output' is empty (expected a new bag folder)")
         self.wanted = [self._full_topic_name(t) for t in wanted if t]
@@ -122,12 +126,46 @@ class RecorderNode(Node):
             # Sim time comes from the recorded messages' own stamps (every sample topic
             # carries t_k), not from rclpy's /clock subscription: one DDS delivery and
             # one Python callback less per sample on a graph that is CPU bound.
-            self._time_source.detach_node()
+            drop_clock_subscription(self)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # Wall-clock timers: with use_sim_time and no /clock yet, sim timers never fire.
         self.create_timer(discovery, self._discover, clock=steady)
         self.create_timer(min(flush / 2, 0.25), self.bag.poll, clock=steady)
         self._discover()
+
+    def spin(self, executor: Executor) -> int:
+        """Record until SIGINT/SIGTERM or a failure, then close the bag; the exit code."""
+        why = ""
+        try:
+            spin_until(executor, lambda: self._stopping or bool(self.failure), math.inf)
+            why = self.failure
+        except TwomassError as exc:
+            why = str(exc)  # a failed disk: what came before it stays in the bag
+        finally:
+            code = self._close(why)
+        return code
+
+    def request_stop(self) -> None:
+        """End the recording soon (called from a signal handler)."""
+        self._stopping = True
+
+    def flush(self, timeout: float) -> None:
+        """Nothing to wait for: the recorder publishes nothing."""
+
+    def _close(self, failure: str) -> int:
+        """Close the bag and print its counts; 2 if the recording or the close failed."""
+        code = 0
+        if failure:
+            print(f"twomass: error: {failure}", file=sys.stderr, flush=True)
+            code = 2
+        try:
+            self.bag.close()
+        except TwomassError as exc:
+            if code == 0:
+                print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
+            code = 2
+        _report(self.bag)
+        return code
 
     def _declare_topics(self) -> list[str]:
         """The ``topics`` string array; a value of another type is a ConfigError."""
@@ -239,37 +277,8 @@ def _report(bag: BagRecorder) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; bad parameters or a failed disk exit with 2."""
-    node: RecorderNode | None = None
-    code = 0
-    try:
-        if not init_or_refuse(argv):
-            return 2
-        node = RecorderNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # spin_once with a timeout: the EventsExecutor's spin() ignores signals.
-        while rclpy.ok() and not node.failure:
-            executor.spin_once(timeout_sec=0.1)
-        if node.failure:
-            raise BagError(node.failure)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except TwomassError as exc:
-        print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            try:
-                node.bag.close()
-            except TwomassError as exc:
-                if code == 0:
-                    print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
-                code = 2
-            _report(node.bag)
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return run_nodes([RecorderNode], lambda nodes, executor: nodes[0].spin(executor),
+                     prog="twomass", args=argv)
 
 
 if __name__ == "__main__":

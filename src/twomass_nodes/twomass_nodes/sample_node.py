@@ -29,6 +29,7 @@ from sensor_msgs.msg import JointState
 from twomass_nodes.executor import IDLE_TIMEOUT
 from twomass_nodes.params import declare_value
 from twomass_nodes.qos import DIAGNOSTICS_QOS, LIVE_QOS, SAMPLE_QOS
+from twomass_nodes.simtime import drop_clock_subscription
 from twomass_nodes.timing import PeriodMonitor, PeriodSummary
 
 __all__ = ["DIAGNOSTICS", "MODES", "SampleNode", "realtime_setup", "spin_together",
@@ -146,7 +147,7 @@ class SampleNode(Node):
         """
         if self.realtime or not self.get_parameter("use_sim_time").value:
             return
-        self._time_source.detach_node()  # rclpy's TimeSource: drops its /clock subscription
+        drop_clock_subscription(self)
         self._sample_clock = self.get_clock()
 
     def sample_time(self, t_ns: int) -> None:

@@ -20,6 +20,7 @@ Parameters: ``host``, ``port`` (0: any free port; the URL goes to stdout),
 from __future__ import annotations
 
 import functools
+import math
 import struct
 import sys
 from collections.abc import Callable, Sequence
@@ -29,18 +30,18 @@ from typing import Any
 import foxglove
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
-from twomass_common.errors import ConfigError, TwomassError
-from twomass_nodes.executor import init_or_refuse
+from twomass_common.errors import ConfigError
+from twomass_nodes.executor import run_nodes, spin_until
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import LATCHED_QOS
 from twomass_nodes.recorder import _run_id_of, message_class
+from twomass_nodes.simtime import drop_clock_subscription
 
 __all__ = ["VIEW_QOS", "ViewerNode", "forwarded", "main", "message_definition"]
 
@@ -112,7 +113,7 @@ class ViewerNode(Node):
             raise ConfigError("viewer: parameter 'host' is empty (expected an address, e.g. "
                               "127.0.0.1)")
         # The viewer keeps no clock of its own: log times come from the messages' stamps.
-        self._time_source.detach_node()
+        drop_clock_subscription(self)
         try:
             self.server = foxglove.start_server(name="twomass", host=host, port=port)
         except RuntimeError as exc:
@@ -126,6 +127,7 @@ class ViewerNode(Node):
         self._pending: list[tuple[foxglove.Channel, bytes]] = []
         self._run_id: str | None = None
         self._run_info_sub: Any = None
+        self._stopping = False
         # The readers of forwarded topics live on a node no executor serves: DDS keeps
         # their samples until a batch takes them (the executor would wake per sample).
         self._tap = rclpy.create_node(f"{self.get_name()}_tap", context=self.context,
@@ -137,10 +139,29 @@ class ViewerNode(Node):
         self.create_timer(_DRAIN, self._drain, clock=steady)
         self._discover()
 
+    def spin(self, executor: Executor) -> int:
+        """Say where the server listens, then serve until SIGINT/SIGTERM."""
+        print(f"twomass view: Foxglove WebSocket server on {self.url} (in Foxglove: Open "
+              f"connection, Foxglove WebSocket, {self.url})", flush=True)
+        spin_until(executor, lambda: self._stopping, math.inf)
+        return 0
+
+    def request_stop(self) -> None:
+        """End serving soon (called from a signal handler)."""
+        self._stopping = True
+
+    def flush(self, timeout: float) -> None:
+        """Nothing to wait for: the viewer publishes nothing on the ROS side."""
+
     def close(self) -> None:
         """Stop the WebSocket server (clients see the connection close)."""
         self.server.stop()
         self._tap.destroy_node()
+
+    def destroy_node(self) -> None:
+        """Stop the server, then release the node's entities."""
+        self.close()
+        super().destroy_node()
 
     # -- topics -----------------------------------------------------------------------
 
@@ -250,31 +271,8 @@ def _never(_raw: bytes) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Serve until SIGINT/SIGTERM; bad parameters or a port in use exit with 2."""
-    node: ViewerNode | None = None
-    code = 0
-    try:
-        if not init_or_refuse(argv):
-            return 2
-        node = ViewerNode()
-        print(f"twomass view: Foxglove WebSocket server on {node.url} (in Foxglove: Open "
-              f"connection, Foxglove WebSocket, {node.url})", flush=True)
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # spin_once with a timeout: the EventsExecutor's spin() ignores signals.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except TwomassError as exc:
-        print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return run_nodes([ViewerNode], lambda nodes, executor: nodes[0].spin(executor),
+                     prog="twomass", args=argv)
 
 
 if __name__ == "__main__":
