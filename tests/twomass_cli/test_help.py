@@ -10,8 +10,6 @@ import pytest
 from tests.conftest import run_cli
 from twomass_cli.main import build_parser
 
-# Commands whose module is being written elsewhere: checked once they have examples.
-PENDING = {"estimator", "use"}
 # "examples:", "example:" or "examples (on a running graph):" on a line of its own.
 SECTION = re.compile(r"\n(examples?(?: \([^\n]*\))?):\n")
 
@@ -44,8 +42,6 @@ def test_help_has_examples(path: tuple[str, ...]) -> None:
     parser = dict(COMMANDS)[path]
     text = parser.format_help()
     found = SECTION.search(text)
-    if path[0] in PENDING and found is None:
-        pytest.skip(f"{path[0]}: its examples are being written with the command")
     assert found is not None, f"twomass {' '.join(path)} --help has no examples"
     section = text[found.end():]
     lines = [x.strip() for x in section.splitlines() if x.strip()]
