@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from collections import Counter
 from collections.abc import Callable
 from io import BytesIO
 from pathlib import Path
@@ -19,7 +20,7 @@ from tests.conftest import run_cli
 from twomass_bags.bagio import RunWriter, string_message
 from twomass_bags.codec import JointStateCodec
 from twomass_bags.health import inspect
-from twomass_bags.repair import needs_repair, repair
+from twomass_bags.repair import needs_repair, plain_read_count, repair
 from twomass_common import topics
 from twomass_common.errors import BagError
 
@@ -71,30 +72,6 @@ def _chunks(file: Path) -> list[tuple[int, int, set[tuple[int, int, bytes]]]]:
                 if isinstance(m, Message)}
         out.append((ci.chunk_start_offset, ci.chunk_length, msgs))
     return out
-
-
-def _plain_count(bag: Path) -> int:
-    """What plain readers get from a damaged bag before their first error (the best one)."""
-    counts = [0, 0, 0]
-    try:
-        with Reader(bag) as r:
-            for _ in r.messages():
-                counts[0] += 1
-    except Exception:  # a plain reader stops at its first error
-        pass
-    try:
-        with _mcap(bag).open("rb") as fh:
-            for rec in StreamReader(fh).records:
-                counts[1] += isinstance(rec, Message)
-    except Exception:
-        pass
-    try:
-        with _mcap(bag).open("rb") as fh:
-            for _ in make_reader(fh).iter_messages():
-                counts[2] += 1
-    except Exception:
-        pass
-    return max(counts)
 
 
 def _zero(file: Path, at: int, n: int) -> None:
@@ -377,7 +354,8 @@ def test_fuzz_repair_recovers_every_intact_chunk(tmp_path: Path) -> None:
         bag = tmp_path / name.replace(" ", "_")
         shutil.copytree(src, bag)
         apply(bag)
-        plain = _plain_count(bag)
+        plain = plain_read_count(bag)
+        expected = inspect(bag).expected  # the counts the damaged bag still tells
         intact = sum(len(m) for o, n, m in chunks
                      if not any(a < o + n and o < b for a, b in destroyed))
         try:
@@ -389,8 +367,15 @@ def test_fuzz_repair_recovers_every_intact_chunk(tmp_path: Path) -> None:
         assert len(got) >= intact, f"{name}: {len(got)} < {intact} of intact chunks"
         assert len(got) >= plain, f"{name}: {len(got)} < plain read {plain}"
         assert sum(rep.counts.values()) == len(got), name
-        lost = sum(rep.lost.values())
-        assert len(got) + lost == len(original) or not rep.lost, name
+        assert rep.plain == plain, name
+        if expected is None:
+            # Neither metadata.yaml nor the MCAP summary survived: no count says what is gone.
+            assert name == "killed recorder" and not rep.lost, name
+        else:
+            # Every missing message is reported lost, on its own topic.
+            had, have = Counter(t for t, _, _ in original), Counter(t for t, _, _ in got)
+            assert rep.lost == {t: n - have[t] for t, n in had.items() if n > have[t]}, name
+            assert len(got) + sum(rep.lost.values()) == len(original), name
         assert not inspect(bag).problems, name
         assert (tmp_path / f"{bag.name}.damaged").is_dir(), name
 
