@@ -1,7 +1,9 @@
 """Run bags: write the contract's topics into rosbag2 and read them back as numpy arrays.
 
-The one place that touches bag files: the simulator, the recorder tests, training,
-evaluation and export all go through it, whatever made the bag.
+The simulator, training, evaluation, export, the player and the tests read and write
+run bags through it, whatever made the bag. The other modules of this package write
+(``writer`` for the recorder, ``mcapbulk`` in bulk), inspect (``info``, ``health``) and
+mend (``salvage``, ``repair``) bag files.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Kept as constants so that writing a bag needs no typestore: building the Jazzy typestore
 imports every older distribution's and costs about 0.4 s per process. Generated from
-``rosbags`` 0.11.9; ``tests/twomass_common/test_msgdefs.py`` checks them against it.
+``rosbags`` 0.11.9; ``tests/twomass_bags/test_codec.py`` checks them against it.
 """
 
 from __future__ import annotations

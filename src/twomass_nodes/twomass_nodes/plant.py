@@ -92,7 +92,7 @@ class PlantNode(SampleNode):
         self.add_on_set_parameters_callback(self._on_set)
 
         self.plant = Plant(p)
-        # Load the JIT kernels now, not in the first real-time period.
+        # Load the C kernel now, not in the first real-time period.
         scratch = Plant(p)
         scratch.outputs()
         scratch.advance(0.0)
