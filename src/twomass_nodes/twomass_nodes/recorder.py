@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import (
     InvalidParameterTypeException,
@@ -170,7 +171,9 @@ class RecorderNode(Node):
     def _declare_topics(self) -> list[str]:
         """The ``topics`` string array; a value of another type is a ConfigError."""
         try:
-            value = self.declare_parameter("topics", [""]).value
+            value = self.declare_parameter("topics", [""], ParameterDescriptor(
+                description="topics to record (empty: every topic, found again every "
+                "discovery_period)")).value
         except (InvalidParameterTypeException, InvalidParameterValueException,
                 ParameterException) as exc:
             raise ConfigError(f"parameter '{self.get_name()}.topics': {exc} (expected a "
