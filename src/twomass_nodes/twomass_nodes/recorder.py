@@ -1,8 +1,10 @@
 """``twomass-recorder``: record every topic (or a chosen list) into a rosbag2 bag, CDR as received.
 
 Parameters: ``output`` (bag folder, required), ``topics`` (string array, empty = all
-topics, found again every ``discovery_period``), ``storage`` (mcap | sqlite3),
-``compress`` (zstd chunks, MCAP only), ``flush_period`` (s, bound on what a kill loses).
+topics, found again every ``discovery_period``), ``topic_prefixes`` (topics that begin
+with one of them are recorded too, also when they appear later), ``storage`` (mcap | sqlite3),
+``compress`` (zstd chunks, MCAP only), ``flush_period`` (s, bound on what a kill loses),
+``run_id`` (the run to record: another run's record on /twomass/run_info is an error).
 SIGINT or SIGTERM closes the bag; the message count per topic goes to stdout.
 """
 
