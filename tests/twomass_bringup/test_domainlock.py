@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from twomass_bringup import domainlock
-from twomass_bringup.domainlock import domain_lock
+from twomass_bringup.domainlock import busy_domain, domain_lock
 from twomass_common.errors import ConfigError
 
 HOLD = """
@@ -79,3 +79,10 @@ def test_an_invalid_domain_takes_no_lock(tmp_path: Path,
     with domain_lock("../x", whole_graph=True):
         pass
     assert list(tmp_path.iterdir()) == []
+
+
+def test_busy_domain_names_what_was_found_and_a_free_domain() -> None:
+    """The refusal lists at most four findings and suggests the next domain."""
+    msg = busy_domain("232", [f"/n{i}" for i in range(6)])
+    assert "ROS_DOMAIN_ID=232 (found /n0, /n1, /n2, /n3)" in msg
+    assert msg.endswith("e.g. ROS_DOMAIN_ID=0 twomass launch ...")

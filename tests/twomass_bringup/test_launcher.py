@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from twomass_bringup.graph import NodeLaunch
-from twomass_bringup.launcher import LaunchResult, _busy_domain, _one_per_role, run_graph
+from twomass_bringup.launcher import LaunchResult, _one_per_role, run_graph
 from twomass_common.errors import ConfigError
 from twomass_sim.runconfig import resolve
 
@@ -28,13 +28,6 @@ def test_two_nodes_in_one_role_are_refused() -> None:
     with pytest.raises(ConfigError, match=r"graph 'g': two controller nodes \(/controller "
                                           r"and /controller2\)"):
         _one_per_role(nodes, "g")
-
-
-def test_busy_domain_names_what_was_found_and_a_free_domain() -> None:
-    """The refusal lists at most four findings and suggests the next domain."""
-    msg = _busy_domain("232", [f"/n{i}" for i in range(6)])
-    assert "ROS_DOMAIN_ID=232 (found /n0, /n1, /n2, /n3)" in msg
-    assert msg.endswith("e.g. ROS_DOMAIN_ID=0 twomass launch ...")
 
 
 def test_real_time_factor() -> None:
