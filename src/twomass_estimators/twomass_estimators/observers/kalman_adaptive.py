@@ -8,8 +8,9 @@ a logarithmic grid of g and interpolated linearly at every step; the slope of th
 interpolation is the Jacobian with respect to g. g is kept inside the grid.
 
 Everything else is the linear Kalman filter's (``kalman.py``): input averaging over the
-period, motor-friction compensation, Joseph-form covariance update, symmetrised P. The
-T2 estimate is ``T2_hat``. Q and R are per-sample variances [p.u.^2]; the defaults are
+period, motor-friction compensation, Joseph-form covariance update, symmetrised P, the
+start (the linear filter's start covariance at the model's T2, p0_g for g; the state
+from the first sample). The T2 estimate is ``T2_hat``. Q and R are per-sample variances [p.u.^2]; the defaults are
 tuned on the ``rig`` preset (docs/robustness.md).
 """
 
@@ -22,7 +23,7 @@ import numpy as np
 
 from twomass_common.config import param
 from twomass_common.errors import ConfigError
-from twomass_estimators.observers.kalman import KalmanConfig
+from twomass_estimators.observers.kalman import KalmanConfig, steady_state_covariance
 from twomass_estimators.observers.linear import LinearObserver
 from twomass_estimators.observers.model import N_X, discretise
 
@@ -59,6 +60,7 @@ class KalmanAdaptiveEstimator(LinearObserver):
     """The EKF over [w1, w2, ms, mL, T2_model / T2] as an ``Estimator``."""
 
     name = "kalman_adaptive"
+    start_from_first_sample = True
 
     def __init__(self, cfg: KalmanAdaptiveConfig | None = None) -> None:
         """Tabulate the sampled model over g and set up the filter of ``cfg``."""
@@ -87,14 +89,30 @@ class KalmanAdaptiveEstimator(LinearObserver):
         self._F = np.eye(N_A)
         self._h = np.zeros(N_A)
         self._I = np.eye(N_A)
+        # Start covariance: the linear filter's steady state at the model's T2 (g = 1), g
+        # uncorrelated with it (at rest g is not observable).
+        m = self.model
+        P0 = np.diag([c.p0] * N_X + [c.p0_g])
+        P0[:N_X, :N_X] = c.start_covariance(steady_state_covariance(
+            m.Ad, m.H, self._Q[:N_X, :N_X], np.array([[c.r]])))
+        self._P0 = P0
         self.reset()
+
+    def reset(self) -> None:
+        """Back to rest at the start covariance; the first sample sets the state."""
+        super().reset()
+        self._P = self._P0.copy()
 
     def set_state(self, x: np.ndarray, P: np.ndarray | None = None, g: float = 1.0) -> None:
         """Set [w1, w2, ms, mL], g (default 1: the model's T2) and the covariance."""
+        self._first = False
         self._xa = np.append(np.asarray(x, dtype=float).reshape(N_X), g)
         if P is None:
             P = np.diag([self.cfg.p0] * N_X + [self.cfg.p0_g])
         self._P = np.array(P, dtype=float)
+
+    def _start(self, x: np.ndarray) -> None:
+        self._xa[:N_X] = x
 
     @property
     def x(self) -> np.ndarray:

@@ -76,10 +76,17 @@ class LinearObserver:
     A sample whose me is not finite is predicted with the last finite me; a sample
     whose w1 is not finite is predicted only. Either is counted in ``rejected`` and
     never reaches the state.
+
+    With ``start_from_first_sample`` the first sample after a reset sets the state, the
+    drive taken to be in steady state there: w2 = w1, ms = mL = me less the motor
+    friction at w1, the torque of the period before equal to me. At standstill that is
+    the rest state; joined while the drive runs, it is the nearest state one sample can
+    tell. ``set_state`` cancels it (a start chosen by the caller).
     """
 
     name = "linear_observer"
     connections: int | None = None
+    start_from_first_sample = False
 
     def __init__(self, cfg: ModelConfig) -> None:
         """Sample the model of ``cfg``."""
@@ -88,12 +95,18 @@ class LinearObserver:
         self.mf1_c, self.mf1_v, self.w_stick = cfg.mf1_c, cfg.mf1_v, cfg.w_stick
         self.rejected = 0
         self._me_prev = 0.0  # p.u., last finite measured torque
+        self._first = False  # the next sample sets the state (start_from_first_sample)
 
     def reset(self) -> None:
         """Back to rest: zero state, zero torque history, no rejected samples."""
         self.rejected = 0
         self._me_prev = 0.0  # p.u., last finite measured torque
         self.set_state(np.zeros(N_X))
+        self._first = self.start_from_first_sample
+
+    def friction(self, w1: float) -> float:
+        """Motor friction torque at speed w1 [p.u.] as the input compensates it."""
+        return self.mf1_c * math.tanh(w1 / self.w_stick) + self.mf1_v * w1
 
     @property
     def x(self) -> np.ndarray:
@@ -103,6 +116,10 @@ class LinearObserver:
     def set_state(self, x: np.ndarray) -> None:
         """Set the estimate [w1, w2, ms, mL] (e.g. a deliberately wrong start)."""
         raise NotImplementedError
+
+    def _start(self, x: np.ndarray) -> None:
+        """Set the state from the first sample (``start_from_first_sample``)."""
+        self.set_state(x)
 
     def _predict(self, u: float) -> None:
         raise NotImplementedError
@@ -118,13 +135,17 @@ class LinearObserver:
         bad = False
         if not math.isfinite(me):
             me, bad = self._me_prev, True
+        if self._first and math.isfinite(w1):
+            self._first = False
+            ms0 = me - self.friction(w1)
+            self._start(np.array([w1, w1, ms0, ms0]))
+            self._me_prev = me
         u = self.a0 * me + self.a1 * self._me_prev  # mean torque over the period
         self._me_prev = me
         if self.mf1_c or self.mf1_v:
             # Motor friction at the last estimated w1: the linear model would see it as
             # shaft torque, since w1 alone cannot tell the two apart.
-            w1_hat = float(self.x[0])
-            u -= self.mf1_c * math.tanh(w1_hat / self.w_stick) + self.mf1_v * w1_hat
+            u -= self.friction(float(self.x[0]))
         self._predict(u)
         if math.isfinite(w1):
             self._correct(w1 - self.model.D * u)
