@@ -10,8 +10,8 @@ interpolation is the Jacobian with respect to g. g is kept inside the grid.
 Everything else is the linear Kalman filter's (``kalman.py``): input averaging over the
 period, motor-friction compensation, Joseph-form covariance update, symmetrised P, the
 start (the linear filter's start covariance at the model's T2, p0_g for g; the state
-from the first sample). The T2 estimate is ``T2_hat``. Q and R are per-sample variances [p.u.^2]; the defaults are
-tuned on the ``rig`` preset (docs/robustness.md).
+from the first sample). The T2 estimate is ``T2_hat``. Q and R are per-sample
+variances [p.u.^2]; the defaults are tuned on the ``rig`` preset (docs/robustness.md).
 """
 
 from __future__ import annotations
