@@ -9,56 +9,52 @@ measurement it used.
 ``feedback`` may be set while running. The new source is subscribed first and the
 switch happens at the first sample for which both sources have delivered (make before
 break); the integrator absorbs the difference the new source makes, so me_ref does not
-jump (``twomass_control.transfer``). When the source in use stops delivering for
-``feedback_timeout``, the controller falls back to ``feedback_fallback`` the same way,
-and says so on /diagnostics and on the latched event topic /twomass/events. Design
-parameters (w0, xi, ...) may be set too; they take effect at the next sample.
+jump. When the source in use stops delivering for ``feedback_timeout``, the controller
+falls back to ``feedback_fallback`` the same way, and says so on /diagnostics and on the
+latched event topic /twomass/events. What is fed back when is decided by
+``twomass_control.feedback_switch.FeedbackSwitch``; this node wires it to the topics and
+parameters. Design parameters (w0, xi, ...) may be set too; they take effect at the
+next sample.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import re
 import sys
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
-from std_msgs.msg import String
 
 from twomass_bags.codec import JointStateCodec
 from twomass_common import scenarios, topics
 from twomass_common.config import override
 from twomass_common.errors import ConfigError
+from twomass_common.sources import FEEDBACK_BUILTIN, NONE, TRUE, source_name_error
 from twomass_control.controller import ControllerParams, SpeedController
-from twomass_control.transfer import bumpless_integrator
+from twomass_control.feedback_switch import (
+    ASKED,
+    LOCKSTEP_TIMEOUT,
+    REALTIME_TIMEOUT_SAMPLES,
+    FeedbackSwitch,
+    Sample,
+    SwitchEvent,
+    effective_timeout,
+)
+from twomass_nodes.events import OK, WARN, EventPublisher
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
-from twomass_nodes.qos import DIAGNOSTICS_QOS, EVENTS_QOS
-from twomass_nodes.sample_node import DIAGNOSTICS, SampleNode
+from twomass_nodes.sample_node import SampleNode
 from twomass_nodes.wire import JointStateReader
 
 __all__ = ["ControllerNode", "main"]
 
-FEEDBACK_BUILTIN = ("true", "none")
-_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-_NO_FEEDBACK = (0.0, 0.0)  # w2, ms passed on when nothing is fed back (k1 = k2 = 0)
-# feedback_timeout 0 picks these: in lockstep a wall-clock wait long enough for a busy
-# machine's hiccups, so a healthy run stays deterministic; in real time longer than the
-# delivery lags seen between two topics of one sample on an overloaded 2-core machine
-# (above 0.1 s at a load of 12), still short against the drive's T1 = 0.2 s.
-LOCKSTEP_TIMEOUT = 2.0  # s of wall-clock time
-REALTIME_TIMEOUT_SAMPLES = 250
-SWITCH_WAIT = 2.0  # s of wall-clock time a source being switched to has to deliver
-
 
 def _topic_of(source: str) -> str:
-    return topics.STATE if source == "true" else topics.estimate_topic(source)
+    return topics.STATE if source == TRUE else topics.estimate_topic(source)
 
 
 class ControllerNode(SampleNode):
@@ -73,33 +69,33 @@ class ControllerNode(SampleNode):
         base = override(ControllerParams(), dict(scen.controller), "controller")
         self.params = ConfigParameters(self, base, "controller", read_only=("Ts",))
         self.set_period(self.params.cfg.Ts)
-        self.feedback: str = declare_value(
-            self, "feedback", "true", "what feeds w2 and ms back: true (the plant's state), "
+        feedback: str = declare_value(
+            self, "feedback", TRUE, "what feeds w2 and ms back: true (the plant's state), "
             "none (classical PI, k1 = k2 = 0) or an estimator name")
-        self.fallback: str = declare_value(
-            self, "feedback_fallback", "none", "source the controller falls back to when "
+        fallback: str = declare_value(
+            self, "feedback_fallback", NONE, "source the controller falls back to when "
             "the one in use stops delivering: true, none or an estimator name")
         timeout = float(declare_value(
             self, "feedback_timeout", 0.0, "how long the source in use may stay silent "
             f"before the fallback (0: {LOCKSTEP_TIMEOUT:g} s of wall-clock time in "
             f"lockstep, {REALTIME_TIMEOUT_SAMPLES} periods in real time)", unit="s", lo=0.0))
-        for name, value in (("feedback", self.feedback), ("feedback_fallback", self.fallback)):
-            why = self._check_source_name(name, value)
+        for name, value in (("feedback", feedback), ("feedback_fallback", fallback)):
+            why = source_name_error(name, value)
             if why:
                 raise ConfigError(f"parameter 'controller.{why}")
-        self._set_timeout(timeout)
+        # The switch decides which source is fed back and when that changes; this node
+        # wires it: subscriptions, parameters, events.
+        self.switch = FeedbackSwitch(self.params.cfg, feedback, fallback,
+                                     self._timeout(timeout))
         self.add_on_set_parameters_callback(self._on_set)
-        self.ctrl = SpeedController(self.params.cfg, feedbacks=self.feedback != "none")
         # Load the kernel now, not in the first real-time period.
         SpeedController(self.params.cfg).step(0.0, 0.0, 0.0, 0.0)
 
         self._ref = JointStateReader(topics.REFERENCE_NAMES, topics.REFERENCE)
         self._meas = JointStateReader(("w1",), topics.MEASUREMENT)
         self._pub = self.sample_publisher(topics.COMMAND)
-        self._codec = JointStateCodec(topics.COMMAND_NAMES, self.feedback)
-        self._events = self.create_publisher(String, topics.EVENTS, EVENTS_QOS)
-        self._fault_diag = self._diag or self.create_publisher(DiagnosticArray, DIAGNOSTICS,
-                                                               DIAGNOSTICS_QOS)
+        self._codec = JointStateCodec(topics.COMMAND_NAMES, feedback)
+        self._events = EventPublisher(self, self._diag)
         self.raw_subscription(topics.REFERENCE, self._on_reference)
         self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
         self.join = SampleJoin(self._step, Ts_ns=self.Ts_ns, realtime=self.realtime)
@@ -108,40 +104,27 @@ class ControllerNode(SampleNode):
         # The source in use ("fb") and, while a switch is pending, the next one ("next").
         self._subs: dict[str, Subscription] = {}
         self._readers: dict[str, JointStateReader] = {}
-        self._next: str | None = None  # source being switched to
-        self._next_reason = ""
-        self._next_since = 0.0  # monotonic time the switch was asked for
-        self._last_fb: Values = _NO_FEEDBACK  # newest (w2, ms) used from the source in use
         self._rt_t_first = 0  # real time: stamp of the first measurement [ns]
-        self._last_t = 0  # stamp of the last command [ns]
-        # frame_id of the source in use as last applied, and as last received: a change
-        # marks a new model of the same source (a reload)
-        self._fb_frame = ""
-        self._fb_frame_now = ""
-        self._subscribe("fb", self.feedback)
+        self._subscribe("fb", feedback)
         self.follow_sample_time()
+
+    @property
+    def feedback(self) -> str:
+        """The source in use."""
+        return self.switch.source
 
     # -- parameters -------------------------------------------------------------------
 
-    @staticmethod
-    def _check_source_name(param: str, value: object) -> str:
-        """A feedback source must be true, none, or an estimator name; returns why not."""
-        if not isinstance(value, str) or not (value in FEEDBACK_BUILTIN or _NAME.match(value)):
-            return (f"{param} = {value!r}: expected true, none or an estimator name "
-                    "(letters, digits, _)")
-        return ""
-
-    def _set_timeout(self, seconds: float) -> None:
-        if seconds > 0:
-            self.timeout = seconds
-        else:
-            self.timeout = REALTIME_TIMEOUT_SAMPLES * self.Ts if self.realtime \
-                else LOCKSTEP_TIMEOUT
+    def _timeout(self, seconds: float) -> float:
+        return effective_timeout(seconds, realtime=self.realtime, Ts=self.Ts)
 
     def _running_estimators(self) -> list[str]:
         return sorted(n for t, _ in self.get_topic_names_and_types()
                       if (n := topics.estimator_of(t)) is not None
                       and self.count_publishers(t) > 0)
+
+    def _publishes(self, source: str) -> bool:
+        return self.count_publishers(topics.estimate_topic(source)) > 0
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         """Accept a feedback source only if it is valid and someone publishes it."""
@@ -149,20 +132,19 @@ class ControllerNode(SampleNode):
             if prm.name == "feedback_timeout":
                 if isinstance(prm.value, (int, float)) and math.isfinite(prm.value) \
                         and prm.value >= 0:
-                    self._set_timeout(float(prm.value))
+                    self.switch.timeout = self._timeout(float(prm.value))
                 continue
             if prm.name not in ("feedback", "feedback_fallback"):
                 continue
-            why = self._check_source_name(prm.name, prm.value)
+            why = source_name_error(prm.name, prm.value)
             if prm.name == "feedback_fallback":
                 if why:
                     return SetParametersResult(successful=False, reason=why)
-                self.fallback = str(prm.value)
+                self.switch.fallback = str(prm.value)
                 continue
             if prm.value == self.feedback:
-                if self._next is not None and self._next_reason == "asked for":
+                if self.switch.cancel():
                     self._unsubscribe("next")  # back to the source in use: nothing to do
-                    self._next = None
                 continue
             if not why and prm.value not in FEEDBACK_BUILTIN:
                 topic = topics.estimate_topic(prm.value)
@@ -171,7 +153,7 @@ class ControllerNode(SampleNode):
                            f"estimators: {', '.join(self._running_estimators()) or 'none'})")
             if why:
                 return SetParametersResult(successful=False, reason=why)
-            self._request_switch(str(prm.value), "asked for")
+            self._request_switch(str(prm.value), ASKED)
         return SetParametersResult(successful=True)
 
     # -- sources ----------------------------------------------------------------------
@@ -179,7 +161,7 @@ class ControllerNode(SampleNode):
     def _subscribe(self, slot: str, source: str) -> None:
         """Subscribe ``slot`` ("fb" or "next") to ``source``'s topic (none: nothing)."""
         self._unsubscribe(slot)
-        if source == "none":
+        if source == NONE:
             return
         reader = self._readers[slot] = JointStateReader(("w2", "ms"), _topic_of(source))
         self.join.add(slot, required=slot == "fb" or not self.realtime)
@@ -188,7 +170,7 @@ class ControllerNode(SampleNode):
             # Which slot the reader serves now: a pending source becomes the one in use.
             if self._readers.get("fb") is reader:
                 t, v = reader.read(raw)
-                self._fb_frame_now = reader.frame_id
+                self.switch.received(reader.frame_id)
                 self.join.offer("fb", t, v)
             elif self._readers.get("next") is reader:
                 t, v = reader.read(raw)
@@ -206,26 +188,15 @@ class ControllerNode(SampleNode):
 
     def _request_switch(self, source: str, reason: str) -> None:
         """Begin a switch to ``source``: it takes effect at a sample both sources reached."""
-        if self._next is not None:
+        if self.switch.pending is not None:
             self._unsubscribe("next")
-        self._next, self._next_reason, self._next_since = source, reason, time.monotonic()
-        if source == "none":
-            return  # nothing to wait for
-        self._subscribe("next", source)
+        self.switch.request(source, reason, time.monotonic())
+        if source != NONE:
+            self._subscribe("next", source)
 
-    def _complete_switch(self, t: int, w_ref: float, w1: float, old_fb: Values,
-                         new_fb: Values) -> None:
-        """Make the pending source the one in use at sample ``t``, without a bump."""
-        assert self._next is not None
-        old, new = self.feedback, self._next
-        old_gains = self.ctrl.gains
-        ctrl = SpeedController(self.params.cfg, feedbacks=new != "none")
-        x_I = float(self.ctrl.integ[0])
-        ctrl.integ[0] = bumpless_integrator(x_I, w_ref, w1, old=old_gains, old_fb=old_fb,
-                                            new=ctrl.gains, new_fb=new_fb)
-        self.ctrl = ctrl
-        self.feedback = new
-        self._codec = JointStateCodec(topics.COMMAND_NAMES, new)
+    def _switched(self, ev: SwitchEvent) -> None:
+        """The pending source is the one in use now: its subscription becomes "fb"."""
+        self._codec = JointStateCodec(topics.COMMAND_NAMES, ev.new)
         self._unsubscribe("fb")
         if "next" in self._subs:
             # The pending source's subscription becomes the one in use: nothing is lost.
@@ -233,26 +204,19 @@ class ControllerNode(SampleNode):
             self._readers["fb"] = self._readers.pop("next")
             self.join.rename("next", "fb")
             self.join.require("fb", True)
-            self._fb_frame = self._fb_frame_now = self._readers["fb"].frame_id
-        self._next = None
-        self._event("feedback_switch" if self._next_reason == "asked for"
-                    else "feedback_fallback", t, old, new, self._next_reason)
-        if self.get_parameter("feedback").value != new:
-            self.set_parameters([Parameter("feedback", value=new)])
+        self._event(ev)
+        if self.get_parameter("feedback").value != ev.new:
+            self.set_parameters([Parameter("feedback", value=ev.new)])
 
-    def _event(self, kind: str, t: int, old: str, new: str, reason: str) -> None:
+    def _event(self, ev: SwitchEvent) -> None:
         """Log a change of source, publish it latched on /twomass/events and /diagnostics."""
-        self.get_logger().info(f"feedback {old} -> {new} at t = {t / 1e9:.4f} s ({reason})")
-        info = {"event": kind, "node": self.get_fully_qualified_name(), "t": t / 1e9,
-                "from": old, "to": new, "reason": reason}
-        self._events.publish(String(data=json.dumps(info, sort_keys=True)))
-        level = DiagnosticStatus.OK if kind == "feedback_switch" else DiagnosticStatus.WARN
-        status = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
-                                  hardware_id="twomass", message=f"feedback {old} -> {new}: "
-                                  f"{reason}", values=[KeyValue(key="feedback", value=new)])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._fault_diag.publish(msg)
+        t = ev.t_ns / 1e9
+        self.get_logger().info(f"feedback {ev.old} -> {ev.new} at t = {t:.4f} s ({ev.reason})")
+        self._events.publish_event(
+            ev.kind, t, {"from": ev.old, "to": ev.new, "reason": ev.reason},
+            level=OK if ev.kind == "feedback_switch" else WARN,
+            message=f"feedback {ev.old} -> {ev.new}: {ev.reason}",
+            values={"feedback": ev.new})
 
     # -- inputs -----------------------------------------------------------------------
 
@@ -271,81 +235,54 @@ class ControllerNode(SampleNode):
     def _step(self, t: int, v: dict[str, Values]) -> bool:
         """Compute and publish command(t); False (and the node ends) if it is not finite."""
         (w_ref,), (w1,) = v["ref"], v["w1"]
-        fb = v.get("fb", self._last_fb if self.feedback != "none" else _NO_FEEDBACK)
-        if self._next is not None and (self._next == "none" or "next" in v):
-            self._complete_switch(t, w_ref, w1, fb, v.get("next", _NO_FEEDBACK))
-            fb = v.get("next", _NO_FEEDBACK)
-        elif self._fb_frame_now != self._fb_frame and self.feedback != "none":
-            # The same source with another model (a reload): absorb its step too.
-            self.ctrl.integ[0] = bumpless_integrator(
-                float(self.ctrl.integ[0]), w_ref, w1, old=self.ctrl.gains,
-                old_fb=self._last_fb, new=self.ctrl.gains, new_fb=fb)
-            self._fb_frame = self._fb_frame_now
-        w2, ms = fb
-        me_ref = self.ctrl.step(w_ref, w1, w2, ms)
-        if not math.isfinite(me_ref):
+        fb, nxt = v.get("fb"), v.get("next")
+        nxt_reader = self._readers.get("next")
+        res = self.switch.step(t, w_ref, w1, None if fb is None else Sample(fb),
+                               None if nxt is None else Sample(nxt),
+                               nxt_reader.frame_id if nxt_reader is not None else "")
+        if res.event is not None:
+            self._switched(res.event)
+        if not math.isfinite(res.me_ref):
             self.finish(1, f"controller output is not finite at t = {t / 1e9:.4f} s "
-                        f"(w_ref {w_ref}, w1 {w1}, w2 {w2}, ms {ms})")
+                        f"(w_ref {w_ref}, w1 {w1}, w2 {res.w2}, ms {res.ms})")
             return False
-        self._pub.publish(self._codec.encode_one(t, (me_ref, w2, ms)))  # type: ignore[arg-type]
-        if self.feedback != "none":
-            self._last_fb = fb
-        self._last_t = t
+        self._pub.publish(self._codec.encode_one(  # type: ignore[arg-type]
+            t, (res.me_ref, res.w2, res.ms)))
         return True
 
     def _apply_changes(self) -> None:
         """At a sample boundary: take new design parameters, keeping the integrator."""
-        new_cfg = self.params.take_change()
-        if new_cfg is None:
-            return
-        integ = float(self.ctrl.integ[0])
-        self.ctrl = SpeedController(self.params.cfg, feedbacks=self.feedback != "none")
-        self.ctrl.integ[0] = integ
+        if self.params.take_change() is not None:
+            self.switch.set_params(self.params.cfg)
 
-    def _watch_sources(self) -> None:
-        """Fall back when the source in use is silent; give up a switch to a silent one."""
-        now = time.monotonic()
-        # A new source gets at least SWITCH_WAIT to be matched and deliver: subscribing
-        # takes a discovery round, which a loaded machine can stretch beyond a timeout
-        # that suits a source already flowing.
-        switch_wait = max(self.timeout, SWITCH_WAIT)
-        if self._next is not None and self._next != "none" \
-                and now - self._next_since > switch_wait:
-            missing = self.join.missing() if not self.realtime else ["next"]
-            if "next" in missing and "fb" not in missing:
-                name = self._next
-                self._unsubscribe("next")
-                self._next = None
-                self._event("switch_refused", self._last_t, self.feedback, name,
-                            f"{name} delivered nothing within {switch_wait:g} s")
-                self.set_parameters([Parameter("feedback", value=self.feedback)])
-                return
-        if self.feedback == "none" or (self._next is not None and self._next_reason !=
-                                       "asked for"):
-            return
+    def _silent_for(self, now: float) -> float | None:
+        """How long the source in use has delivered nothing [s], None if it is not waited for."""
         if self.realtime:
             # Silent means the plant's samples move on without the source's: sample time,
             # so the end of the run (no samples at all) is no fault of the source.
             meas, fb = self.join.newest("w1"), self.join.newest("fb")
-            silent = meas is not None and self._rt_t0 is not None and (
-                meas[0] - (fb[0] if fb is not None else self._rt_t_first)) > \
-                self.timeout * 1e9
-        else:
-            since = self.join.waiting_since
-            silent = since is not None and now - since > self.timeout \
-                and self.join.missing() == ["fb"]
-        if silent:
-            target = self.fallback
-            if target not in FEEDBACK_BUILTIN and \
-                    self.count_publishers(topics.estimate_topic(target)) == 0:
-                target = "none"
-            if target == self.feedback:
-                target = "none"
-            reason = (f"{self.feedback} delivered nothing for {self.timeout:g} s; "
-                      f"fallback {target}")
-            if self._next is not None:
-                self._unsubscribe("next")
-            self._request_switch(target, reason)
+            if meas is None or self._rt_t0 is None:
+                return None
+            return (meas[0] - (fb[0] if fb is not None else self._rt_t_first)) / 1e9
+        since = self.join.waiting_since
+        if since is None or self.join.missing() != ["fb"]:
+            return None
+        return now - since
+
+    def _watch_sources(self) -> None:
+        """Fall back when the source in use is silent; give up a switch to a silent one."""
+        now = time.monotonic()
+        missing = self.join.missing() if not self.realtime else ["next"]
+        got = self.switch.watch(now, next_missing="next" in missing and "fb" not in missing,
+                                silent_for=self._silent_for(now), publishes=self._publishes)
+        if isinstance(got, SwitchEvent):
+            self._unsubscribe("next")
+            self._event(got)
+            self.set_parameters([Parameter("feedback", value=self.feedback)])
+        elif got is not None:
+            self._unsubscribe("next")
+            if got != NONE:
+                self._subscribe("next", got)
             if not self.realtime:
                 # The silent source is no longer waited for; the fallback's value of this
                 # sample (or none's) completes it.
@@ -377,7 +314,7 @@ class ControllerNode(SampleNode):
         nxt = j.newest("next")
         # A new subscription is handed the source's history first: switch once its
         # values are current, not on a sample of a second ago.
-        if nxt is not None and meas[0] - nxt[0] <= self.timeout * 1e9:
+        if nxt is not None and meas[0] - nxt[0] <= self.switch.timeout * 1e9:
             values["next"] = nxt[1]
         self._step(meas[0], values)
 

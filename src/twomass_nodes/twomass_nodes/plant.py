@@ -7,15 +7,14 @@ equals ``twomass simulate`` sample for sample. ``rate`` paces it to a real-time 
 (0: as fast as the graph allows). Real-time: it advances every Ts of wall-clock time
 with the newest command it has (zero-order hold), like the rig's converter.
 
-Command watchdog (real time, like a drive's command timeout): once commands have
-arrived, ``command_timeout`` plant periods in a row without a fresh one (a command
-whose measurement is at most that many samples old) trip it: the torque reference
-ramps linearly from its held value to zero over ``RAMP_SAMPLES`` samples and stays
-there; the first fresh command resumes normal operation. Fresh means: stamped with one
-of the plant's last ``command_timeout`` published measurements (counted in the plant's
-own steps, so a late plant step does not make the controller look late). Both are said on
-/twomass/events and /diagnostics. In lockstep the plant waits instead (determinism)
-and ends the run after ``timeout`` s, naming what is missing.
+Command watchdog (real time, like a drive's command timeout,
+``twomass_plant.watchdog.CommandWatchdog``): once commands have arrived,
+``command_timeout`` plant periods in a row without a fresh one (a command whose
+measurement is at most that many samples old) trip it: the torque reference ramps
+linearly from its held value to zero over ``RAMP_SAMPLES`` samples and stays there; the
+first fresh command resumes normal operation. Both are said on /twomass/events and
+/diagnostics. In lockstep the plant waits instead (determinism) and ends the run after
+``timeout`` s, naming what is missing.
 
 The run begins when the parameter ``running`` becomes true (the launcher sets it once
 the graph is connected); after the scenario's last sample the node exits 0, unless
@@ -24,36 +23,31 @@ the graph is connected); after the scenario's last sample the node exits 0, unle
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
-from collections import deque
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
 from twomass_bags.codec import JointStateCodec
 from twomass_common import scenarios, topics
+from twomass_nodes.events import OK, WARN, EventPublisher
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
-from twomass_nodes.qos import CLOCK_QOS, DIAGNOSTICS_QOS, EVENTS_QOS
-from twomass_nodes.sample_node import DIAGNOSTICS, SampleNode
+from twomass_nodes.qos import CLOCK_QOS
+from twomass_nodes.sample_node import SampleNode
 from twomass_nodes.wire import JointStateReader, clock_bytes
 from twomass_plant.params import PRESETS, preset
 from twomass_plant.plant import Plant
+from twomass_plant.watchdog import RAMP_SAMPLES, CommandWatchdog, WatchdogEvent
 
 __all__ = ["PlantNode", "main"]
 
 ALONE_CHECK_PERIOD = 0.5  # s of wall-clock time between two looks for a second graph
-# Samples over which a tripped command watchdog takes the torque reference to zero: a
-# step to zero would excite the shaft's torsional mode as much as a step up.
-RAMP_SAMPLES = 10
 
 
 class PlantNode(SampleNode):
@@ -118,19 +112,9 @@ class PlantNode(SampleNode):
         # The command watchdog (real time): arrivals counted in the callback, judged per step.
         self._arrivals = 0
         self._judged = 0
-        self._armed = False  # after the first fresh command: the start is no stall
-        self._quiet = 0  # plant steps in a row without a fresh command
-        # Stamps of the last measurements published: a command stamped older is stale.
-        self._recent: deque[int] = deque(maxlen=max(self.command_timeout, 1))
-        self.tripped = False
-        self.trips = 0
-        self._ramp_from = 0.0
-        self._ramp_i = 0
+        self.watchdog = CommandWatchdog(self.command_timeout)
         # Real time only: in lockstep the plant waits for its command instead.
-        self._events = self.create_publisher(String, topics.EVENTS, EVENTS_QOS) \
-            if self.realtime else None
-        self._fault_diag = (self._diag or self.create_publisher(
-            DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)) if self.realtime else None
+        self._events = EventPublisher(self, self._diag) if self.realtime else None
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         """Start on ``running: true``; re-anchor the pacing when ``rate`` changes."""
@@ -165,7 +149,7 @@ class PlantNode(SampleNode):
         self._state.publish(self._state_codec.encode_one(  # type: ignore[arg-type]
             t_ns, tuple(float(v) for v in st)))
         self._t_sent = time.monotonic()
-        self._recent.append(t_ns)
+        self.watchdog.published(t_ns)
 
     def _advance(self, me_ref: float, periods: int = 1) -> None:
         """Apply me_ref over ``periods`` periods, then publish the sample reached."""
@@ -265,59 +249,33 @@ class PlantNode(SampleNode):
             self._publish_sample()
             return
         cmd = self.join.newest("me_ref")
-        fresh = False
+        new = None
         if cmd is not None and self._arrivals != self._judged:
             self._judged = self._arrivals
-            # A command's stamp is the measurement it used; one older than the last few
-            # published is no command for now (a backlog delivered after a cut link).
-            fresh = math.isfinite(cmd[1][0]) and bool(self._recent) and \
-                cmd[0] >= self._recent[0]
-        if fresh and cmd is not None:
-            self.me_ref = cmd[1][0]  # held until a newer one arrives (zero-order hold)
-            self._armed = True
-            if self.tripped:
-                self._watchdog_event(False)
-            self._quiet = 0
-        elif self._armed and self.command_timeout:
-            self._quiet += 1
-            if not self.tripped and self._quiet >= self.command_timeout:
-                self._ramp_from, self._ramp_i = self.me_ref, 0
-                self._watchdog_event(True)
-        if self.tripped:
-            self._ramp_i = min(self._ramp_i + 1 + self.skipped, RAMP_SAMPLES)
-            self.me_ref = self._ramp_from * (1.0 - self._ramp_i / RAMP_SAMPLES)
+            new = (cmd[0], cmd[1][0])
+        event = self.watchdog.step(new, self.skipped)
+        self.me_ref = self.watchdog.me_ref
+        if event is not None:
+            self._watchdog_event(event)
         self._advance(self.me_ref, 1 + self.skipped)
 
-    def _watchdog_event(self, trip: bool) -> None:
+    def _watchdog_event(self, ev: WatchdogEvent) -> None:
         """Trip or resume: log it, publish it latched on /twomass/events and /diagnostics."""
         t = self.k * self.Ts
-        if trip:
-            self.tripped = True
-            self.trips += 1
-            kind = "command_timeout"
-            reason = (f"no fresh {topics.COMMAND} for {self._quiet} periods (allowed "
-                      f"{self.command_timeout}): torque reference {self._ramp_from:.4f} p.u. "
-                      f"ramps to zero over {RAMP_SAMPLES} samples")
-            self.get_logger().warning(f"command watchdog tripped at t = {t:.4f} s: {reason}")
+        if ev.tripped:
+            self.get_logger().warning(f"command watchdog tripped at t = {t:.4f} s: "
+                                      f"{ev.reason}")
         else:
-            self.tripped = False
-            kind = "command_resumed"
-            reason = f"fresh commands again after {self._quiet} periods without"
-            self.get_logger().info(f"command watchdog: resumed at t = {t:.4f} s ({reason})")
-        info = {"event": kind, "node": self.get_fully_qualified_name(), "t": t,
-                "periods": self._quiet, "trips": self.trips, "reason": reason}
-        if self._events is None or self._fault_diag is None:
+            self.get_logger().info(f"command watchdog: resumed at t = {t:.4f} s ({ev.reason})")
+        if self._events is None:
             return
-        self._events.publish(String(data=json.dumps(info, sort_keys=True)))
-        level = DiagnosticStatus.WARN if trip else DiagnosticStatus.OK
-        status = DiagnosticStatus(
-            level=level, name=self.get_fully_qualified_name(), hardware_id="twomass",
-            message=f"command watchdog {'tripped' if trip else 'resumed'}: {reason}",
-            values=[KeyValue(key="watchdog", value="tripped" if trip else "ok"),
-                    KeyValue(key="watchdog_trips", value=str(self.trips))])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._fault_diag.publish(msg)
+        state = "tripped" if ev.tripped else "resumed"
+        self._events.publish_event(
+            "command_timeout" if ev.tripped else "command_resumed", t,
+            {"periods": ev.periods, "trips": ev.trips, "reason": ev.reason},
+            level=WARN if ev.tripped else OK, message=f"command watchdog {state}: {ev.reason}",
+            values={"watchdog": "tripped" if ev.tripped else "ok",
+                    "watchdog_trips": str(ev.trips)})
 
 
 def main() -> None:

@@ -30,11 +30,12 @@ import numpy as np
 from twomass_bags.bagio import read_run, sample_table
 from twomass_common.errors import ConfigError
 from twomass_common.scenarios import BUILTIN
+from twomass_common.sources import FEEDBACK_BUILTIN
 from twomass_estimators import registry
 from twomass_estimators.evaluation.metrics import eq12
 from twomass_sim import simulate
 from twomass_sim.performance import performance
-from twomass_sim.runconfig import FEEDBACK_BUILTIN, RunConfig, resolve
+from twomass_sim.runconfig import RunConfig, resolve
 
 __all__ = ["FIGURES", "METRIC_KEYS", "ROBUST_ESTIMATORS", "ROBUST_FACTORS", "ROBUST_KEYS",
            "ROBUST_PARAMS", "SOURCES", "STABLE_SPEED_ERROR", "STABLE_TORSION_STD",

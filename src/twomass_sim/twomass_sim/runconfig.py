@@ -11,13 +11,12 @@ from twomass_common import scenarios
 from twomass_common.config import load_yaml_mapping, override, parse_assignments, to_dict
 from twomass_common.errors import ConfigError
 from twomass_common.scenarios import Scenario
+from twomass_common.sources import FEEDBACK_BUILTIN
 from twomass_control.controller import ControllerParams, gains
 from twomass_plant.params import PlantParams, check_run, preset
 
 __all__ = ["FEEDBACK_BUILTIN", "RunConfig", "from_record", "resolve"]
 
-# Feedback sources that are not estimators: the plant's true w2, ms, or no feedback.
-FEEDBACK_BUILTIN = ("true", "none")
 SECTIONS = ("plant", "controller")
 
 
