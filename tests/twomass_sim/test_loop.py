@@ -10,6 +10,7 @@ import pytest
 from scipy import signal
 
 from twomass_control.controller import SpeedController
+from twomass_estimators import registry
 from twomass_plant import Plant
 from twomass_sim import simulate
 from twomass_sim.loop import LoopResult, run_loop
@@ -140,3 +141,21 @@ def test_fused_loop_gets_a_step_of_the_plants_callback_type() -> None:
     assert fn.group(1) == step.group(1) == "double"
     assert _param_types(fn.group(2)) == _param_types(step.group(2))
     assert _param_types(fn.group(2))[:2] == ["const void *", "double *"]
+
+
+@pytest.mark.parametrize("name", registry.available())
+def test_every_estimator_fed_back_from_standstill_keeps_the_drive_still(name: str) -> None:
+    """closed_loop, rig, fed back from the first sample: |me_ref| < 0.1 p.u. in 100 ms.
+
+    w_ref is 0 then: a larger torque command is a kick the estimator's start gave.
+    """
+    cfg = resolve(scenario="closed_loop", plant="rig", feedback=name, estimators=(name,))
+    n = int(round(0.1 / cfg.plant.Ts))
+    w_ref, mLa, mLp = (a[:n] for a in cfg.scenario.samples(cfg.plant.Ts))
+    assert not w_ref.any()
+    est = registry.create(name, preset=cfg.preset)
+    res = run_loop(Plant(cfg.plant), SpeedController(cfg.controller), w_ref, mLa, mLp,
+                   feedback=name, estimators=[est])
+    assert res.n == n, res.error
+    worst = float(np.abs(res.command[:, 0]).max())
+    assert worst < 0.1, (name, worst, int(np.abs(res.command[:, 0]).argmax()))

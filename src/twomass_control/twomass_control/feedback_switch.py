@@ -147,13 +147,15 @@ class FeedbackSwitch:
 
         ``next_frame`` is the model of the pending source's newest sample.
         """
-        if fb is not None and fb.valid:
+        if self.source == NONE:
+            used = NO_FEEDBACK
+        elif fb is not None and fb.valid:
             self._invalid_since = None
             used = fb.value
         else:
             if fb is not None and self._invalid_since is None:
                 self._invalid_since = t
-            used = self.last if self.source != NONE else NO_FEEDBACK
+            used = self.last
         event = None
         if self.pending is not None and (self.pending == NONE or
                                          (nxt is not None and nxt.valid)):
