@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from twomass_common.sources import FEEDBACK_BUILTIN, NONE
 from twomass_control.controller import ControllerParams, SpeedController
@@ -59,8 +60,7 @@ def effective_timeout(seconds: float, *, realtime: bool, Ts: float) -> float:
     return REALTIME_TIMEOUT_SAMPLES * Ts if realtime else LOCKSTEP_TIMEOUT
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):
     """One source's (w2, ms) of a sample, and whether it may be fed back."""
 
     value: Values
@@ -78,8 +78,7 @@ class SwitchEvent:
     reason: str
 
 
-@dataclass(frozen=True)
-class StepResult:
+class StepResult(NamedTuple):
     """One sample's command and what was fed back for it."""
 
     me_ref: float
