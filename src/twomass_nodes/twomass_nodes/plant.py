@@ -23,6 +23,7 @@ the graph is connected); after the scenario's last sample the node exits 0, unle
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -31,6 +32,7 @@ from typing import Any
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from twomass_bags.codec import JointStateCodec
 from twomass_common import scenarios, topics
@@ -38,7 +40,7 @@ from twomass_nodes.events import OK, WARN, EventPublisher
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
-from twomass_nodes.qos import CLOCK_QOS
+from twomass_nodes.qos import CLOCK_QOS, EVENTS_QOS
 from twomass_nodes.sample_node import SampleNode
 from twomass_nodes.wire import JointStateReader, clock_bytes
 from twomass_plant.params import PRESETS, preset
