@@ -40,7 +40,6 @@ import yaml
 
 from twomass_bringup import graph as graphs
 from twomass_bringup.discovery import Discovery
-from twomass_bringup.domainlock import busy_domain, domain_lock
 from twomass_bringup.graph import NodeLaunch
 from twomass_bringup.hosts import (
     COORDINATOR,
@@ -56,6 +55,7 @@ from twomass_bringup.scheduling import sched_env
 from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_common.scenarios import BUILTIN
+from twomass_nodes.locks import busy_domain, domain_lock
 from twomass_sim.runconfig import RunConfig
 
 __all__ = ["LaunchResult", "run_graph"]

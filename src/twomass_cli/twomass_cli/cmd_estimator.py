@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import tempfile
 import time
 from collections.abc import Iterator
@@ -59,9 +60,19 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _end(proc: subprocess.Popen[bytes]) -> None:
+    """Stop a started estimator process: SIGTERM, then SIGKILL after 3 s."""
+    proc.terminate()
+    try:
+        proc.wait(3.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 def _start(args: argparse.Namespace) -> int:
     from twomass_estimators import registry
-    from twomass_nodes import manage
+    from twomass_nodes import locks, manage
 
     if args.name not in registry.available():
         raise ConfigError(f"unknown estimator {args.name!r} (expected one of: "
@@ -70,26 +81,37 @@ def _start(args: argparse.Namespace) -> int:
     if model is not None and not Path(model).exists():
         raise ConfigError(f"model '{args.model}' not found (expected a model file or folder)")
     params = _parse_params(args.param)
-    with _session() as (node, ex):
-        info = manage.run_info(node, ex)
-        taken = {n for n, _ in node.get_node_names_and_namespaces()}
-        if manage.node_name_of(args.name) in taken:
-            raise ConfigError(f"estimator {args.name} runs already (node "
-                              f"/{manage.node_name_of(args.name)}): 'twomass estimator reload "
-                              f"{args.name} --model FILE' replaces its model")
-        log = Path(tempfile.gettempdir()) / f"twomass-estimator-{args.name}-{os.getpid()}.log"
-        t0 = time.monotonic()
-        proc = manage.start_process(args.name, info, model=model, params=params, log=log)
-        try:
-            stamp = manage.wait_for_estimate(node, ex, args.name, proc, args.timeout)
-        finally:
-            manage.restore_priority(proc)
-        if stamp is None:
-            proc.wait()
-            tail = " | ".join(ln for ln in log.read_text(errors="replace").splitlines()
-                              if ln.strip())[-400:]
-            raise ConfigError(f"estimator {args.name} ended ({proc.returncode}) before its "
-                              f"first estimate: {tail}")
+    # Refused at once when this machine already runs (or is starting) one of that name.
+    lock = locks.estimator_lock(os.environ.get("ROS_DOMAIN_ID", "0"), args.name)
+    try:
+        with _session() as (node, ex):
+            info = manage.run_info(node, ex)
+            fqn = "/" + manage.node_name_of(args.name)
+            taken = {n for n, _ in node.get_node_names_and_namespaces()}
+            if manage.node_name_of(args.name) in taken and manage.answers(node, ex, fqn):
+                raise ConfigError(f"estimator {args.name} runs already (node {fqn}): "
+                                  f"'twomass estimator reload {args.name} --model FILE' "
+                                  "replaces its model")
+            log = Path(tempfile.gettempdir()) / f"twomass-estimator-{args.name}-{os.getpid()}.log"
+            t0 = time.monotonic()
+            proc = manage.start_process(args.name, info, model=model, params=params, log=log,
+                                        lock=lock)
+            try:
+                stamp = manage.wait_for_estimate(node, ex, args.name, proc, args.timeout)
+            except BaseException:  # a timeout, Ctrl-C: nothing half-started stays running
+                _end(proc)
+                raise
+            finally:
+                manage.restore_priority(proc)
+    finally:
+        if lock is not None:
+            os.close(lock)
+    if stamp is None:
+        proc.wait()
+        tail = " | ".join(ln for ln in log.read_text(errors="replace").splitlines()
+                          if ln.strip())[-400:]
+        raise ConfigError(f"estimator {args.name} ended ({proc.returncode}) before its "
+                          f"first estimate: {tail}")
     print(f"started {args.name} (node /{manage.node_name_of(args.name)}, pid {proc.pid}, "
           f"log {log}): first estimate at t = {stamp:.3f} s, {time.monotonic() - t0:.2f} s "
           "after start")

@@ -45,9 +45,9 @@ def _names(nodes: str | None) -> list[str] | None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from twomass_bringup.domainlock import domain_lock
+    from twomass_nodes.locks import domain_lock
 
-    # Held from the first moment, before the launcher's imports (twomass_bringup.domainlock).
+    # Held from the first moment, before the launcher's imports (twomass_nodes.locks).
     with domain_lock(os.environ.get("ROS_DOMAIN_ID", "0"), whole_graph=args.nodes is None):
         return _launch(args)
 

@@ -20,13 +20,15 @@ drives it; ``twomass estimator ...`` is one):
 ``autostart`` (default true) configures and activates at start-up, which is what a
 launched graph wants; a refused configuration then ends the process with exit code 2.
 A node started into a running graph (``follow_run``) ends by itself when the run's
-launcher goes away.
+launcher goes away: at once where that launcher runs on this machine (it lets go of the
+domain's lock, ``twomass_nodes.locks``), else once discovery no longer shows it.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 import traceback
@@ -45,6 +47,7 @@ from twomass_common.config import to_dict
 from twomass_common.errors import ConfigError, TwomassError
 from twomass_estimators import registry
 from twomass_estimators.base import Estimator
+from twomass_nodes import locks
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
@@ -120,6 +123,9 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self._run_seen = False
         self._run_gone = 0
         self._next_run_check = 0.0
+        self._domain = os.environ.get("ROS_DOMAIN_ID", "0")
+        # Started into a run whose launcher holds the domain's lock on this machine.
+        self._run_here = self.follow_run and locks.domain_held(self._domain) is True
         self._autostarting = autostart
         if autostart:
             ok = self.trigger_configure() == TransitionCallbackReturn.SUCCESS
@@ -266,6 +272,11 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         if now < self._next_run_check:
             return
         self._next_run_check = now + RUN_GONE_CHECK
+        if self._run_here:
+            # The launcher runs on this machine: its lock of the domain says at once.
+            if locks.domain_held(self._domain) is False:
+                self.finish(0, "the run ended")
+            return
         up = self.count_publishers(topics.RUN_INFO) > 0
         if up:
             self._run_seen = True

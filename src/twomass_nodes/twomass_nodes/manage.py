@@ -36,6 +36,7 @@ __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "f
            "wait_for_estimate"]
 
 SERVICE_WAIT = 5.0  # s for a node's services to appear and answer
+LIVENESS_WAIT = 2.0  # s for a node seen in discovery to answer before it counts as gone
 STARTUP_NICE = 10  # niceness of a started node until its first estimate
 
 
@@ -121,6 +122,16 @@ def describe(node: Node, ex: Executor, fqn: str) -> dict[str, Any]:
     return info if isinstance(info, dict) else {}
 
 
+def answers(node: Node, ex: Executor, fqn: str, timeout: float = LIVENESS_WAIT) -> bool:
+    """Whether the estimator node ``fqn`` answers ``~/describe``: a node that died a moment
+    ago still stands in discovery for a while, but answers nothing."""
+    try:
+        _call(node, ex, Trigger, f"{fqn}/describe", Trigger.Request(), timeout)
+    except ConfigError:
+        return False
+    return True
+
+
 def describe_all(node: Node, ex: Executor) -> list[EstimatorInfo]:
     """Every estimator of the running graph, and any other publisher of an estimate."""
     ctrl = controller_fqn(node, ex)
@@ -195,8 +206,12 @@ def run_info(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> dict[st
 
 
 def start_process(name: str, info: dict[str, Any], *, model: str | None,
-                  params: list[tuple[str, str]], log: Path) -> subprocess.Popen[bytes]:
-    """Start the estimator node ``name`` into the run described by ``info``, detached."""
+                  params: list[tuple[str, str]], log: Path,
+                  lock: int | None = None) -> subprocess.Popen[bytes]:
+    """Start the estimator node ``name`` into the run described by ``info``, detached.
+
+    ``lock`` (``locks.estimator_lock``) goes to the process, which holds it while it lives.
+    """
     mode = str(info.get("mode", "lockstep"))
     plant = info.get("plant") or {}
     values: list[tuple[str, str]] = [
@@ -216,6 +231,7 @@ def start_process(name: str, info: dict[str, Any], *, model: str | None,
         # priority, and the caller restores it once the node is up (restore_priority).
         return subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, start_new_session=True,
+                                pass_fds=() if lock is None else (lock,),
                                 preexec_fn=lambda: os.nice(STARTUP_NICE))
     finally:
         fh.close()
