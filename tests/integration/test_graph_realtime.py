@@ -37,3 +37,8 @@ def test_realtime_run_reports_jitter_and_deadlines(ros_env: dict[str, str],
     assert (t[1:] > t[:-1]).all() and t[0] == 0 and t[-1] < 500_000_000
     cmd = run.topic(topics.COMMAND)
     assert set(cmd.frame_ids) == {"true"} and len(cmd) > 0
+    # One command per measurement, none after the plant ended: the bag exports.
+    assert (cmd.t_ns[1:] > cmd.t_ns[:-1]).all() and cmd.t_ns[-1] <= t[-1]
+    csv = tmp_path / "rt.csv"
+    run_cli("bag", "export", str(bag), "--csv", str(csv), env=ros_env, timeout=60, check=True)
+    assert csv.read_text().count("\n") > 1

@@ -99,6 +99,7 @@ class ControllerNode(SampleNode):
         self.raw_subscription(topics.REFERENCE, self._on_reference)
         self.raw_subscription(topics.MEASUREMENT, self._on_measurement)
         self.join = SampleJoin(self._step, Ts_ns=self.Ts_ns, realtime=self.realtime)
+        self._rt_used = -1  # real time: stamp of the last measurement acted on
         self.join.add("ref")
         self.join.add("w1")
         # The source in use ("fb") and, while a switch is pending, the next one ("next").
@@ -304,8 +305,11 @@ class ControllerNode(SampleNode):
         """Real-time period: act on the newest reference, measurement and feedback."""
         j = self.join
         meas = j.newest("w1")
-        if meas is None:
+        # One command per measurement: with none new (a missed sample, the plant ended)
+        # the plant holds the last command, and no stamp is published twice.
+        if meas is None or meas[0] <= self._rt_used:
             return
+        self._rt_used = meas[0]
         ref = j.newest("ref")
         values: dict[str, Values] = {"ref": ref[1] if ref else (0.0,), "w1": meas[1]}
         fb = j.newest("fb")
