@@ -1,11 +1,14 @@
-"""The recorder node over DDS: SIGKILL mid-run then repair, play -> record round trip."""
+"""The recorder node over DDS: SIGKILL mid-run then repair, play -> record round trip, a
+stopped recorder waited for in lockstep."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -16,6 +19,7 @@ from twomass_bags.codec import JointStateCodec
 from twomass_bags.codec import typestore as _typestore
 from twomass_bags.writer import BagRecorder
 from twomass_common import topics
+from twomass_testing import GraphProcess
 
 PLAYED = (topics.MEASUREMENT, topics.STATE, topics.COMMAND)
 
@@ -140,3 +144,22 @@ def test_play_then_record_gives_same_messages(tmp_path: Path, ros_env: dict[str,
         w = 200
         scale = float(np.median((tb[w:] - tb[:-w]) / (ta[w:] - ta[:-w])))
         assert scale == pytest.approx(1 / rate, rel=0.15)
+
+
+def test_a_stopped_recorder_is_waited_for_in_lockstep(launch_graph: Any,
+                                                      tmp_path: Path) -> None:
+    """SIGSTOP of the recorder for 2.5 s in a lockstep run: the plant waits for it, and the
+    bag holds every sample of every sample topic, once each."""
+    bag = tmp_path / "stopped.bag"
+    g: GraphProcess = launch_graph("--scenario", "closed_loop", "--plant", "rig",
+                                   "--feedback", "true", "--record", str(bag))
+    rec = g.pid_of("/recorder")
+    time.sleep(0.5)  # connected: the run began
+    os.kill(rec, signal.SIGSTOP)
+    time.sleep(2.5)
+    os.kill(rec, signal.SIGCONT)
+    assert g.wait(180.0) == 0, g.output
+    run = read_run(bag)
+    for tp in (topics.MEASUREMENT, topics.STATE, topics.COMMAND, topics.REFERENCE):
+        t = run.topic(tp).t_ns
+        assert t.size == 4000 and (np.diff(t) == 1_000_000).all(), (tp, t.size)

@@ -30,6 +30,9 @@ __all__ = ["ROLES", "GraphSpec", "NodeLaunch", "NodeSpec", "declared_parameters"
            "find_graph", "load_graph", "plan", "recorded_topics"]
 
 ROLES = ("plant", "reference", "controller", "estimator", "recorder", "other")
+# Samples the lockstep plant may run ahead of what the recorder has written: well inside
+# the writers' history (qos.SAMPLE_DEPTH), so a recorder that falls behind loses nothing.
+RECORDER_WINDOW = 400
 MODES = ("lockstep", "realtime")
 _NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _NODE_KEYS = {"executable", "role", "parameters", "remap", "namespace", "args", "process",
@@ -49,7 +52,7 @@ _RCLPY_PARAMS = ("use_sim_time", "start_type_description_service")
 # undeclared override itself too; this list lets a launch refuse it before any start.
 _NODE_PARAMS: dict[str, tuple[str, ...]] = {
     "twomass-plant": ("mode", "scenario", "preset", "rate", "keep_running", "timeout",
-                      "running", "command_timeout"),
+                      "running", "command_timeout", "recorder_window"),
     "twomass-reference": ("mode", "scenario", "Ts"),
     "twomass-controller": ("mode", "scenario", "feedback", "feedback_fallback",
                            "feedback_timeout"),
@@ -299,8 +302,11 @@ def _role_params(role: str, cfg: RunConfig, *, scenario: str, mode: str, rate: f
     Ts = cfg.plant.Ts
     sim_time = {"use_sim_time": mode == "lockstep"}
     if role == "plant":
+        # In lockstep the recorder is part of the loop: the plant waits for it.
+        window = RECORDER_WINDOW if record and mode == "lockstep" else 0
         return {"scenario": scenario, "preset": cfg.preset, "mode": mode, "rate": rate,
-                "keep_running": keep_running, **to_dict(cfg.plant)}
+                "keep_running": keep_running, "recorder_window": window,
+                **to_dict(cfg.plant)}
     if role == "reference":
         return {"scenario": scenario, "Ts": Ts, "mode": mode, **sim_time}
     if role == "controller":

@@ -23,6 +23,7 @@ __all__ = [
     "LAUNCH_HOSTS",
     "MEASUREMENT",
     "MEASUREMENT_NAMES",
+    "RECORDED",
     "REFERENCE",
     "REFERENCE_NAMES",
     "RUN_END",
@@ -56,6 +57,10 @@ ESTIMATE_PREFIX: Final = "/twomass/estimate/"
 ESTIMATE_NAMES: Final = ("w2", "ms")
 # One std_msgs/String with the JSON record of what made the run.
 RUN_INFO: Final = "/twomass/run_info"
+# rosgraph_msgs/Clock from the recorder in lockstep: the stamp of the newest measurement
+# it has written. The plant waits for it, so a recorder that falls behind is waited for
+# instead of losing samples from the writers' history.
+RECORDED: Final = "/twomass/recorded"
 # std_msgs/String, one JSON record per event of the run (a change of feedback source).
 EVENTS: Final = "/twomass/events"
 # diagnostic_msgs/DiagnosticArray: period jitter and missed deadlines (real time), faults.

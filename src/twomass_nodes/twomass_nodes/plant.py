@@ -42,7 +42,7 @@ from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
 from twomass_nodes.qos import CLOCK_QOS, EVENTS_QOS
 from twomass_nodes.sample_node import SampleNode
-from twomass_nodes.wire import JointStateReader, clock_bytes
+from twomass_nodes.wire import JointStateReader, clock_bytes, stamp_ns
 from twomass_plant.params import PRESETS, preset
 from twomass_plant.plant import Plant
 from twomass_plant.watchdog import RAMP_SAMPLES, CommandWatchdog, WatchdogEvent
@@ -50,6 +50,7 @@ from twomass_plant.watchdog import RAMP_SAMPLES, CommandWatchdog, WatchdogEvent
 __all__ = ["PlantNode", "main"]
 
 ALONE_CHECK_PERIOD = 0.5  # s of wall-clock time between two looks for a second graph
+RECORDER_POLL = 0.001  # s between two looks at a recorder the plant waits for
 
 
 class PlantNode(SampleNode):
@@ -82,6 +83,10 @@ class PlantNode(SampleNode):
             "periods without a fresh torque command, ramp the torque reference to zero "
             f"over {RAMP_SAMPLES} samples until commands return (0: off)", unit="samples",
             lo=0)
+        self.recorder_window: int = declare_value(
+            self, "recorder_window", 0, "lockstep: publish sample k only once the recorder "
+            "has written sample k - window (0: no recorder to wait for)", unit="samples",
+            lo=0, read_only=True)
         self._start = bool(declare_value(
             self, "running", False, "set true to start the run (the launcher does so once "
             "every node is connected)"))
@@ -95,6 +100,7 @@ class PlantNode(SampleNode):
         self.k = 0  # current sample
         self.me_ref = 0.0  # p.u., newest command (held in real-time mode)
         self._pending: float | None = None  # lockstep: command of sample k, not yet applied
+        self._t_held = 0.0  # when the pending command was held back
         self._started = False
         self._next_alone_check = 0.0
         self._t_wall0 = 0.0
@@ -113,6 +119,10 @@ class PlantNode(SampleNode):
         self._meas = self.sample_publisher(topics.MEASUREMENT)
         self._state = self.sample_publisher(topics.STATE)
         self.raw_subscription(topics.COMMAND, self._on_command)
+        self._recorded_ns = -1  # lockstep: newest measurement stamp the recorder wrote
+        if self.recorder_window and not self.realtime:
+            self.create_subscription(Clock, topics.RECORDED, self._on_recorded, CLOCK_QOS,
+                                     raw=True)
         # The command watchdog (real time): arrivals counted in the callback, judged per step.
         self._arrivals = 0
         self._judged = 0
@@ -177,6 +187,15 @@ class PlantNode(SampleNode):
         self._arrivals += 1
         self.join.offer("me_ref", t_ns, v)
 
+    def _on_recorded(self, raw: bytes) -> None:
+        """The recorder's progress: the stamp of the newest measurement it wrote."""
+        self._recorded_ns = max(self._recorded_ns, stamp_ns(raw))
+
+    def _recorder_behind(self) -> bool:
+        """Lockstep: sample k + 1 would run more than the window ahead of the recorder."""
+        return bool(self.recorder_window) and \
+            (self.k + 1) * self.Ts_ns - self._recorded_ns > self.recorder_window * self.Ts_ns
+
     def _on_sample_command(self, t_ns: int, v: dict[str, Values]) -> bool:
         """Lockstep: command(k) is here; apply it now, or when the pacing says so."""
         (me_ref,) = v["me_ref"]
@@ -184,9 +203,10 @@ class PlantNode(SampleNode):
             self.finish(1, f"command at t = {t_ns / 1e9:.4f} s is not finite")
             return False
         due = self._t_wall0 + (self.k + 1) * self.Ts / self.rate if self.rate > 0 else 0.0
-        if due > time.perf_counter():
+        if due > time.perf_counter() or self._recorder_behind():
             self._pending = me_ref
             self.wake_at = due
+            self._t_held = time.monotonic()
         else:
             self._advance(me_ref)
         return self.exit_code is None
@@ -228,6 +248,14 @@ class PlantNode(SampleNode):
         if not self._started or self.realtime:
             return
         if self._pending is not None and time.perf_counter() >= (self.wake_at or 0.0):
+            if self._recorder_behind():
+                if time.monotonic() - self._t_held > self.timeout:
+                    self.finish(1, f"the recorder wrote nothing past t = "
+                                f"{max(self._recorded_ns, 0) / 1e9:.4f} s within "
+                                f"{self.timeout:g} s: it is stalled or gone")
+                else:
+                    self.wake_at = time.perf_counter() + RECORDER_POLL
+                return
             me_ref, self._pending, self.wake_at = self._pending, None, None
             self._advance(me_ref)
         elif self._pending is None and time.monotonic() - self._t_sent > self.timeout:

@@ -35,18 +35,24 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from rclpy.validate_topic_name import validate_topic_name
 from rosbags.interfaces import Qos
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
 from twomass_common import topics
 from twomass_common.errors import BagError, ConfigError, TwomassError
 from twomass_nodes.executor import run_nodes, spin_until
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
+from twomass_nodes.qos import CLOCK_QOS
 from twomass_nodes.simtime import drop_clock_subscription
+from twomass_nodes.wire import clock_bytes, stamp_ns
 
 __all__ = ["RecorderNode", "main", "message_class"]
 
 # Infrastructure topics every node has; recorded only when asked for by name.
-_SKIPPED = ("/rosout", "/parameter_events")
+_SKIPPED = ("/rosout", "/parameter_events", topics.RECORDED)
+# Measurements between two progress reports in lockstep: often enough for the plant's
+# window (RECORDER_WINDOW samples), rare enough to cost nothing.
+PROGRESS_EVERY = 50
 _DEPTH = 1000  # messages a subscription may queue while the bag flushes
 # Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
 _STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
@@ -124,6 +130,9 @@ class RecorderNode(Node):
         self._subs: dict[str, Any] = {}
         self._warned: set[str] = set()
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        # Lockstep: how far the recording got, for the plant to wait on.
+        self._progress = self.create_publisher(ClockMsg, topics.RECORDED, CLOCK_QOS) \
+            if self._sim_time else None
         self._stamp_ns = 0
         if self._sim_time:
             # Sim time comes from the recorded messages' own stamps (every sample topic
@@ -153,7 +162,7 @@ class RecorderNode(Node):
         self._stopping = True
 
     def flush(self, timeout: float) -> None:
-        """Nothing to wait for: the recorder publishes nothing."""
+        """Nothing to wait for: the recorder publishes only its progress."""
 
     def _close(self, failure: str) -> int:
         """Close the bag and print its counts; 2 if the recording or the close failed."""
@@ -244,6 +253,17 @@ class RecorderNode(Node):
 
         def on_message(raw: bytes) -> None:
             write(topic, now(raw), raw)
+
+        if topic == topics.MEASUREMENT and self._progress is not None:
+            progress, written = self._progress, [0]
+
+            def on_measurement(raw: bytes) -> None:
+                write(topic, now(raw), raw)
+                # Lockstep: the plant waits for this (plant.recorder_window).
+                written[0] += 1
+                if written[0] % PROGRESS_EVERY == 0:
+                    progress.publish(clock_bytes(stamp_ns(raw)))
+            on_message = on_measurement
 
         if topic == topics.RUN_INFO and self.run_id:
             def on_run_info(raw: bytes) -> None:
