@@ -267,11 +267,11 @@ def test_export_full_disk_is_one_error_and_no_csv(tmp_path: Path,
 
     monkeypatch.setattr(os, "fsync", no_space)
     with pytest.raises(BagError, match="disk is full"):
-        export_csv(bag, out)
+        export_csv(bag, out, force=True)  # replacing the older export
     assert out.read_text() == "older export\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o.csv", "ok"]
     monkeypatch.undo()
-    assert export_csv(bag, out) == 50
+    assert export_csv(bag, out, force=True) == 50
 
 
 def test_two_runs_in_one_bag_are_refused(tmp_path: Path) -> None:

@@ -15,12 +15,14 @@ from typing import Any, cast
 import numpy as np
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
+from rosbags.rosbag2.errors import WriterError
 
 from twomass_bags import mcapbulk
 from twomass_bags.codec import JointStateCodec, string_cdr, typestore
 from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 from twomass_common.errors import BagError
+from twomass_common.files import os_reason, refuse_existing
 
 __all__ = ["RunData", "RunWriter", "Series", "TolerantReader", "open_tolerant", "read_events",
            "read_run", "sample_table"]
@@ -38,9 +40,10 @@ class RunWriter:
         if storage not in STORAGES:
             raise BagError(f"unknown storage {storage!r} (expected one of: "
                            f"{', '.join(STORAGES)})")
-        if self.path.exists():
-            raise BagError(f"output bag '{self.path}' already exists (expected a new folder: "
-                           "choose another output name or delete that bag)")
+        if not str(path):
+            raise BagError("output bag '': expected a folder name")
+        refuse_existing(path, "output bag", error=BagError,
+                        hint="choose another output name or delete that bag")
         parent = self.path.parent
         if not parent.is_dir():
             raise BagError(f"output bag '{self.path}': folder '{parent}' does not exist")
@@ -53,8 +56,14 @@ class RunWriter:
         self.counts: dict[str, int] = {}
         try:
             self._writer.open()
+        except WriterError:
+            # Made by another command between the check and here: that one wins.
+            raise BagError(f"output bag '{self.path}' already exists (another command "
+                           "created it at the same moment; choose another output name)") \
+                from None
         except OSError as exc:
-            raise BagError(f"output bag '{self.path}': cannot write ({exc.strerror})") from None
+            raise BagError(f"output bag '{self.path}': cannot write ({os_reason(exc)})") \
+                from None
         mcapbulk.install_crc(self._writer)
 
     def add(self, topic: str, msgtype: str, *, qos: Sequence[Any] = ()) -> None:

@@ -26,6 +26,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Writer
+from rosbags.rosbag2.errors import WriterError
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 
@@ -33,6 +34,7 @@ from twomass_bags import mcapbulk
 from twomass_bags.bagio import STORAGES
 from twomass_bags.codec import typestore
 from twomass_common.errors import BagError
+from twomass_common.files import refuse_existing
 
 __all__ = ["DEFAULT_FLUSH_PERIOD", "BagRecorder", "make_qos"]
 
@@ -80,9 +82,10 @@ class BagRecorder:
                            f"{', '.join(STORAGES)})")
         if not flush_period > 0:
             raise BagError(f"flush period {flush_period} s: expected a positive number")
-        if self.path.exists():
-            raise BagError(f"output bag '{self.path}' already exists (expected a new folder: "
-                           "choose another output name or delete that bag)")
+        if not str(path):
+            raise BagError("output bag '': expected a folder name")
+        refuse_existing(path, "output bag", error=BagError,
+                        hint="choose another output name or delete that bag")
         parent = self.path.absolute().parent
         if not parent.is_dir():
             raise BagError(f"output bag '{self.path}': folder '{parent}' does not exist")
@@ -98,6 +101,10 @@ class BagRecorder:
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         try:
             self._writer.open()
+        except WriterError:
+            raise BagError(f"output bag '{self.path}' already exists (another command "
+                           "created it at the same moment; choose another output name)") \
+                from None
         except OSError as exc:
             raise _os_error(self.path, exc) from None
         mcapbulk.install_crc(self._writer)  # chunks with CRC: repair tells intact from damaged

@@ -16,7 +16,7 @@ __all__ = ["register"]
 def _export(args: argparse.Namespace) -> int:
     from twomass_bags.export import export_csv
 
-    n = export_csv(args.bag, args.csv)
+    n = export_csv(args.bag, args.csv, force=args.force)
     print(f"{args.csv}: {n} rows")
     return 0
 
@@ -116,6 +116,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     e = bag.add_parser("export", help="write one CSV row per control sample")
     e.add_argument("bag", metavar="BAG")
     e.add_argument("--csv", required=True, metavar="OUT")
+    e.add_argument("--force", action="store_true", help="replace an existing CSV file (never "
+                   "a link or anything but a regular file)")
     example(e, "twomass bag export run1 --csv run1.csv   # t, w_ref, mL, w1, w2, ms, ...")
     e.set_defaults(func=_export)
 

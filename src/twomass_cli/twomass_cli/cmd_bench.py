@@ -6,7 +6,6 @@ import argparse
 import gc
 import json
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -124,13 +123,11 @@ def _run_estimators(args: argparse.Namespace) -> int:
                                repeats=args.repeats)
     print(format_table(results, samples=args.samples, preset=args.preset))
     if args.json:
-        path = Path(args.json)
-        try:
-            timed = {n: r for n, r in results.items() if "us_per_sample" in r}
-            path.write_text(json.dumps(timed, indent=2, sort_keys=True) + "\n",
-                            encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"--json {str(path)!r}: cannot write ({exc.strerror})") from None
+        from twomass_common.files import write_text
+
+        timed = {n: r for n, r in results.items() if "us_per_sample" in r}
+        write_text(args.json, json.dumps(timed, indent=2, sort_keys=True) + "\n",
+                   "--json file", force=True)
     return 0
 
 

@@ -12,8 +12,14 @@ __all__ = ["register"]
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from twomass_estimators.evaluation.evaluate import evaluate_run, format_table, write_outputs
+    from twomass_estimators.evaluation.evaluate import (
+        check_folder,
+        evaluate_run,
+        format_table,
+        write_outputs,
+    )
 
+    check_folder(args.out, ["metrics.json", "estimates.csv"], force=args.force)
     names = [n.strip() for n in args.estimators.split(",") if n.strip()]
     models = {}
     for item in args.model:
@@ -24,7 +30,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             raise ConfigError(f"--model {item!r}: expected NAME=PATH")
         models[name.strip()] = path.strip()
     ev = evaluate_run(args.bag, names=names or None, preset=args.preset, models=models)
-    files = write_outputs(ev, args.out, plots=not args.no_plots)
+    files = write_outputs(ev, args.out, plots=not args.no_plots, force=args.force)
     print(format_table(ev))
     print(f"wrote {len(files)} files into {args.out}: " + ", ".join(p.name for p in files))
     return 0
@@ -50,6 +56,7 @@ def _study(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from twomass_common.config import override
+    from twomass_common.files import OutputFiles
     from twomass_estimators.evaluation.plots import plot_study
     from twomass_estimators.evaluation.study import format_study, run_study
     from twomass_estimators.neural.dataset import load_runs
@@ -85,20 +92,27 @@ def _study(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from twomass_common.errors import ConfigError
+        from twomass_common.files import os_reason
+
+        raise ConfigError(f"output folder '{args.out}': cannot create "
+                          f"({os_reason(exc)})") from None
     # A cell whose training diverged has no error to report: null, so the file stays
-    # strict JSON (NaN and Infinity are not JSON).
+    # strict JSON (NaN and Infinity are not JSON). A study is remade in place: force.
     strict = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                for k, v in r.items()} for r in rows]
-    (out / "study.json").write_text(json.dumps({"rows": strict, "bags": args.bag,
-                                                "test_bags": args.test_bag}, indent=1,
-                                               allow_nan=False) + "\n")
-    with (out / "study.csv").open("w") as fh:
-        keys = list(rows[0])
-        fh.write(",".join(keys) + "\n")
-        for r in rows:
-            fh.write(",".join(str(r[k]) for k in keys) + "\n")
-    png = plot_study(rows, out)
+    keys = list(rows[0])
+    files = OutputFiles("study file", force=True)
+    with files:
+        files.write_text(out / "study.json", json.dumps(
+            {"rows": strict, "bags": args.bag, "test_bags": args.test_bag}, indent=1,
+            allow_nan=False) + "\n")
+        lines = [",".join(keys)] + [",".join(str(r[k]) for k in keys) for r in rows]
+        files.write_text(out / "study.csv", "\n".join(lines) + "\n")
+        png = plot_study(rows, out, files)
     print(format_study(rows))
     print(f"wrote {out / 'study.json'}, {out / 'study.csv'}, {png}")
     return 0
@@ -117,6 +131,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
                    help="model folder or W2FILE,MSFILE for one estimator (repeatable)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--force", action="store_true", help="replace files of an earlier "
+                   "evaluation in DIR (never a link or anything but a regular file)")
     example(p, "twomass evaluate --bag run2 --out eval/",
             "twomass evaluate --bag run2 --out eval2/ --estimators nn_ff_opt,kalman "
             "--model nn_ff_opt=models/rig")

@@ -60,11 +60,12 @@ def _train(args: argparse.Namespace) -> int:
         "seed", "dither_w1", "dither_me") and v is not None}, "train")
     cfg = dataclasses.replace(cfg, lm=_lm_config(args))
     cfg.check()
+    modelfile.check_writable(args.out, force=args.force)  # before minutes of training
     runs = load_runs(args.bag)
     val_runs = load_runs(args.val_bag) if args.val_bag else []
     t0 = time.perf_counter()
     model = train_one(runs, cfg, val_runs)
-    modelfile.save(model, args.out)
+    modelfile.save(model, args.out, force=args.force)
     print(f"{args.out}: {_summary(model)} ({time.perf_counter() - t0:.1f} s)")
     return 0
 
@@ -78,6 +79,7 @@ def _prune(args: argparse.Namespace) -> int:
 
     _threads(args.threads)
     model = modelfile.load(args.model)
+    modelfile.check_writable(args.out, force=args.force)
     cfg = override(PruneConfig(), {"tries": args.tries}, "prune")
     cfg = dataclasses.replace(cfg, lm=_lm_config(args, epochs=150, restarts=1, max_fail=30))
     runs = load_runs(args.bag)
@@ -87,7 +89,7 @@ def _prune(args: argparse.Namespace) -> int:
         out = prune_one(model, runs, cfg, val_runs)
     except ModelFileError as exc:
         raise ModelFileError(f"model file '{args.model}': {exc}") from None
-    modelfile.save(out, args.out)
+    modelfile.save(out, args.out, force=args.force)
     print(f"{args.out}: {_summary(out)}; {model.connections} -> {out.connections} "
           f"connections in {len(out.history) - 1} steps ({time.perf_counter() - t0:.1f} s)")
     return 0
@@ -113,6 +115,11 @@ def _bag_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
 
 
+def _force_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true", help="replace an existing model file "
+                   "(never a link or anything but a regular file)")
+
+
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``train``, ``prune`` and ``train-all``."""
     p = sub.add_parser("train", help="train one neural estimator (Levenberg-Marquardt)")
@@ -120,6 +127,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--arch", required=True, help="ff, cf or linear")
     p.add_argument("--target", required=True, help="w2 or ms")
     p.add_argument("--out", required=True, metavar="MODEL", help="model file to write (.json)")
+    _force_option(p)
     p.add_argument("--hidden", type=int, help="hidden units (default 8)")
     p.add_argument("--window", type=int, help="samples or filters per signal (default 3)")
     p.add_argument("--form", help="raw, diff (default) or laguerre")
@@ -142,6 +150,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     q.add_argument("model", metavar="MODEL", help="trained model file")
     _bag_options(q)
     q.add_argument("--out", required=True, metavar="MODEL", help="pruned model file to write")
+    _force_option(q)
     q.add_argument("--tries", type=int, default=3, help="best removals retrained per step "
                    "before concluding that none lowers the error (default 3; 1: strictly "
                    "greedy)")

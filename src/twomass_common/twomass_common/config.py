@@ -14,6 +14,8 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from twomass_common.errors import ConfigError
+from twomass_common.files import read_input
+from twomass_common.loading import StrictLoadError, parse_yaml, shorten
 
 __all__ = [
     "describe",
@@ -26,6 +28,7 @@ __all__ = [
 ]
 
 C = TypeVar("C")
+_NONFINITE = ("inf", "infinity", "nan")
 
 
 def param(default: Any, doc: str, *, unit: str = "", lo: float | None = None,
@@ -64,13 +67,18 @@ def _coerce(section: str, name: str, value: Any, default: Any) -> Any:
                 return bool(value)
             raise ValueError(value)
         if want is int:
-            if isinstance(value, bool):
+            if isinstance(value, (bool, str)):
                 raise ValueError(value)
             if isinstance(value, float) and not value.is_integer():
                 raise ValueError(value)
             return int(value)
         if want is float:
             if isinstance(value, bool):
+                raise ValueError(value)
+            # A text is not a number even when it reads as one (``T1: "0.2"`` is quoted);
+            # but ``inf`` and ``nan`` are how people write what YAML spells ``.inf``, and
+            # the range check then names them.
+            if isinstance(value, str) and value.strip().lower().lstrip("+-") not in _NONFINITE:
                 raise ValueError(value)
             return float(value)
         if want is str:
@@ -79,7 +87,7 @@ def _coerce(section: str, name: str, value: Any, default: Any) -> Any:
             return str(value)
     except (TypeError, ValueError, OverflowError):
         raise ConfigError(
-            f"parameter '{section}.{name}' = {value!r}: expected a {want.__name__}"
+            f"parameter '{section}.{name}' = {shorten(value)}: expected a {want.__name__}"
         ) from None
     return value
 
@@ -113,7 +121,8 @@ def override(cfg: C, values: Mapping[str, Any], section: str) -> C:
     for key, value in values.items():
         if key not in names:
             known = ", ".join(sorted(names))
-            raise ConfigError(f"unknown parameter '{section}.{key}' (expected one of: {known})")
+            raise ConfigError(f"unknown parameter '{section}.{shorten(key)[1:-1]}' (expected one "
+                              f"of: {known})")
         changes[key] = _coerce(section, key, value, names[key].default)
     out = dataclasses.replace(cfg, **changes)  # type: ignore[type-var]
     validate(out, section)
@@ -127,7 +136,7 @@ def to_dict(cfg: Any) -> dict[str, Any]:
 
 def parse_assignments(items: list[str]) -> dict[str, dict[str, Any]]:
     """Parse ``section.name=value`` strings into {section: {name: value}}; values as YAML."""
-    import yaml  # here, not at the top: most runs never parse YAML and it costs start-up
+    import yaml
 
     out: dict[str, dict[str, Any]] = {}
     for item in items:
@@ -135,30 +144,32 @@ def parse_assignments(items: list[str]) -> dict[str, dict[str, Any]]:
         section, dot, name = key.strip().partition(".")
         if not sep or not dot or not section or not name:
             raise ConfigError(
-                f"--set {item!r}: expected SECTION.NAME=VALUE, e.g. plant.eps=0.03"
+                f"--set {shorten(item)}: expected SECTION.NAME=VALUE, e.g. plant.eps=0.03"
             )
         try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError:
+            value = parse_yaml(raw)
+        except StrictLoadError as exc:
+            raise ConfigError(f"--set {shorten(item)}: {exc}") from None
+        except (yaml.YAMLError, RecursionError):
             value = raw
         out.setdefault(section, {})[name] = raw if value is None else value
     return out
 
 
 def load_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
-    """Read a YAML file that must hold a mapping; any problem is one ConfigError line."""
+    """Read a YAML file that must hold a mapping; any problem is one ConfigError line.
+
+    The file must be a regular file of at most 16 MiB, without aliases or repeated keys
+    (``twomass_common.files``, ``twomass_common.loading``).
+    """
     import yaml
 
     p = Path(path)
+    text = read_input(p, what)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{what} {str(p)!r}: cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{what} {str(p)!r}: not UTF-8 text (byte {exc.start}); expected "
-                          "a YAML file") from None
-    try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
+    except StrictLoadError as exc:
+        raise ConfigError(f"{what} {str(p)!r}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""

@@ -31,8 +31,9 @@ import numpy as np
 
 from twomass_common.config import load_yaml_mapping
 from twomass_common.errors import ConfigError, ScenarioError
+from twomass_common.loading import shorten
 
-__all__ = ["BUILTIN", "MAX_SAMPLES", "Scenario", "Signal", "from_mapping", "load"]
+__all__ = ["BUILTIN", "MAX_POINTS", "MAX_SAMPLES", "Scenario", "Signal", "from_mapping", "load"]
 
 INTERPS = ("step", "linear")
 LOADS = ("active", "passive")
@@ -40,6 +41,10 @@ LOADS = ("active", "passive")
 # (reference, load, state, command, estimates), about 0.3 GB at this bound; a longer
 # experiment is several runs, or a real-time graph with keep_running.
 MAX_SAMPLES = 2_000_000
+# Most breakpoints of one signal: a measured profile at 1 kHz for 10 s; more would make
+# reading the file slower than the run.
+MAX_POINTS = 10_000
+MAX_NAME = 200  # characters of a scenario's name (it is in every bag and message)
 
 
 @dataclass(frozen=True)
@@ -86,7 +91,7 @@ class Scenario:
         n = int(round(self.duration / Ts))
         if n > MAX_SAMPLES:
             raise ScenarioError(
-                f"scenario {self.name!r}: duration {self.duration:g} s at Ts = {Ts:g} s is "
+                f"scenario {shorten(self.name)}: duration {self.duration:g} s at Ts = {Ts:g} s is "
                 f"{n} samples (expected at most {MAX_SAMPLES}, i.e. duration <= "
                 f"{MAX_SAMPLES * Ts:g} s)")
         return n
@@ -184,9 +189,12 @@ def _signal(data: Any, key: str, where: str) -> Signal:
                             "(and optional 'interp')")
     interp = data.get("interp", "step")
     if interp not in INTERPS:
-        raise ScenarioError(f"{where}: {key}.interp = {interp!r} (expected one of: "
+        raise ScenarioError(f"{where}: {key}.interp = {shorten(interp)} (expected one of: "
                             f"{', '.join(INTERPS)})")
     pts = data["points"]
+    if isinstance(pts, list) and len(pts) > MAX_POINTS:
+        raise ScenarioError(f"{where}: {key}.points has {len(pts)} points (expected at most "
+                            f"{MAX_POINTS})")
     try:
         if isinstance(pts, (str, Mapping)) or any(
                 isinstance(p, (str, Mapping)) or len(p) != 2 for p in pts):
@@ -214,7 +222,8 @@ def from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
                             f"{', '.join(sorted(known))}")
     extra = set(data) - known
     if extra:
-        raise ScenarioError(f"{where}: unknown key {sorted(extra)[0]!r} (expected: "
+        raise ScenarioError(f"{where}: unknown key {shorten(sorted(map(str, extra))[0])} "
+                            f"(expected: "
                             f"{', '.join(sorted(known))})")
     for key in ("duration", "w_ref"):
         if key not in data:
@@ -225,13 +234,14 @@ def from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
             raise TypeError(raw)  # YAML true is 1 to float(); not a duration
         duration = float(raw)
     except (TypeError, ValueError, OverflowError):
-        raise ScenarioError(f"{where}: duration = {raw!r}: expected a number of "
+        raise ScenarioError(f"{where}: duration = {shorten(raw)}: expected a number of "
                             "seconds") from None
     if not (math.isfinite(duration) and duration > 0):
-        raise ScenarioError(f"{where}: duration = {data['duration']!r}: expected > 0 s")
+        raise ScenarioError(f"{where}: duration = {shorten(data['duration'])}: expected > 0 s")
     load = data.get("load", "active")
     if load not in LOADS:
-        raise ScenarioError(f"{where}: load = {load!r} (expected one of: {', '.join(LOADS)})")
+        raise ScenarioError(f"{where}: load = {shorten(load)} (expected one of: "
+                            f"{', '.join(LOADS)})")
     ctrl = data.get("controller") or {}
     if not isinstance(ctrl, Mapping):
         raise ScenarioError(f"{where}: 'controller' must be a mapping such as {{w0: 45}}")
@@ -239,10 +249,13 @@ def from_mapping(data: Mapping[str, Any], where: str) -> Scenario:
     if isinstance(seed, float) and seed.is_integer():
         seed = int(seed)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"{where}: seed = {seed!r}: expected an integer >= 0")
+        raise ScenarioError(f"{where}: seed = {shorten(seed)}: expected an integer >= 0")
     name = data.get("name", Path(where).stem)
     if not isinstance(name, (str, int, float)) or isinstance(name, bool):
-        raise ScenarioError(f"{where}: name = {name!r}: expected a text")
+        raise ScenarioError(f"{where}: name = {shorten(name)}: expected a text")
+    if len(str(name)) > MAX_NAME:
+        raise ScenarioError(f"{where}: name = {shorten(name)}: expected at most {MAX_NAME} "
+                            "characters")
     mL = _signal(data["mL"], "mL", where) if "mL" in data else _steps((0.0, 0.0))
     return Scenario(str(name), duration, _signal(data["w_ref"], "w_ref", where), mL,
                     str(load), seed, dict(ctrl))
@@ -259,5 +272,5 @@ def load(name_or_path: str) -> Scenario:
         except ConfigError as exc:
             raise ScenarioError(str(exc)) from None
         return from_mapping(data, str(p))
-    raise ScenarioError(f"unknown scenario {name_or_path!r} (expected one of: "
+    raise ScenarioError(f"unknown scenario {shorten(name_or_path)} (expected one of: "
                         f"{', '.join(BUILTIN)}, or a YAML file)")

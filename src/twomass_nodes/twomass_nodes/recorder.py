@@ -37,6 +37,7 @@ from rosbags.interfaces import Qos
 from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
 from twomass_common import topics
 from twomass_common.errors import BagError, ConfigError, TwomassError
+from twomass_common.files import os_reason
 from twomass_nodes.executor import init_or_refuse
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 
@@ -240,7 +241,7 @@ def _report(bag: BagRecorder) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; bad parameters or a failed disk exit with 2."""
     node: RecorderNode | None = None
-    code = 0
+    code, error = 0, ""
     try:
         if not init_or_refuse(argv):
             return 2
@@ -255,22 +256,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except TwomassError as exc:
-        print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
-        code = 2
+        code, error = 2, str(exc)
+    except OSError as exc:  # a write outside the bag's guard (the disk, mostly)
+        code, error = 2, f"recorder: cannot write ({os_reason(exc)})"
     finally:
         if node is not None:
             try:
                 node.bag.close()
             except TwomassError as exc:
-                if code == 0:
-                    print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
-                code = 2
+                code, error = 2, error or str(exc)
             _report(node.bag)
             node.destroy_node()
+        if error:
+            # The last line of the output, after the counts: the launcher quotes it.
+            print(f"twomass: error: {error}", file=sys.stderr, flush=True)
         if rclpy.ok():
             rclpy.shutdown()
     return code
-
 
 if __name__ == "__main__":
     sys.exit(main())

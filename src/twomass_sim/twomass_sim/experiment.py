@@ -29,6 +29,7 @@ import numpy as np
 
 from twomass_bags.bagio import read_run, sample_table
 from twomass_common.errors import ConfigError
+from twomass_common.files import write_text, write_with
 from twomass_common.scenarios import BUILTIN
 from twomass_estimators import registry
 from twomass_estimators.evaluation.metrics import eq12
@@ -42,6 +43,11 @@ __all__ = ["FIGURES", "METRIC_KEYS", "ROBUST_ESTIMATORS", "ROBUST_FACTORS", "ROB
            "plan", "point_metrics", "robustness_plan", "run_offline", "stable",
            "write_metrics", "write_plots", "write_robustness_metrics",
            "write_robustness_plots", "write_robustness_table", "write_table"]
+
+
+def _png(fig: Any, p: Path) -> None:
+    """Save a figure whole or not at all (docs/files.md)."""
+    write_with(p, lambda fh: fig.savefig(fh, format="png", dpi=100), "figure", force=True)
 
 # Feedback sources every experiment compares, in the order of the table and the plots.
 SOURCES = ("true", "none", "nn_ff", "nn_cf", "nn_ff_opt", "kalman", "luenberger")
@@ -195,7 +201,8 @@ def metrics_of(run: PlannedRun) -> tuple[dict[str, float | None], dict[str, Any]
 def write_metrics(out: Path, metrics: dict[str, dict[str, float | None]]) -> Path:
     """DIR/metrics.json: ``{"runs": {KEY: {metric: value}}}``, strict JSON."""
     p = out / "metrics.json"
-    p.write_text(json.dumps({"runs": metrics}, indent=2, allow_nan=False) + "\n")
+    write_text(p, json.dumps({"runs": metrics}, indent=2, allow_nan=False) + "\n",
+               "experiment file", force=True)
     return p
 
 
@@ -226,7 +233,7 @@ def write_table(out: Path, figure: str, metrics: dict[str, dict[str, float | Non
             f"| {_fmt(m['eq12_w2'], '.3f', '-')} | {_fmt(m['eq12_ms'], '.3f', '-')} |")
     lines += ["", "## What the paper states", "", fig.paper, ""]
     p = out / "table.md"
-    p.write_text("\n".join(lines))
+    write_text(p, "\n".join(lines), "experiment file", force=True)
     return p
 
 
@@ -269,7 +276,7 @@ def write_plots(out: Path, figure: str, runs: Sequence[PlannedRun],
         # Fixed margins: tight_layout costs seconds per figure and gains nothing here.
         fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=0.96, hspace=0.12)
         p = out / f"{figure}_{scen}.png"
-        fig.savefig(p, dpi=100)
+        _png(fig, p)
         plt.close(fig)
         paths.append(p)
 
@@ -296,7 +303,7 @@ def write_plots(out: Path, figure: str, runs: Sequence[PlannedRun],
         fig.subplots_adjust(left=0.08, right=0.98, bottom=0.8 / fig.get_figheight(),
                             top=1 - 0.45 / fig.get_figheight(), hspace=0.15, wspace=0.18)
         p = out / f"{figure}_{scen}_sources.png"
-        fig.savefig(p, dpi=100)
+        _png(fig, p)
         plt.close(fig)
         paths.append(p)
     return paths
@@ -445,7 +452,8 @@ def write_robustness_metrics(out: Path,
                              ) -> Path:
     """DIR/metrics.json: ``{"points": {POINT: {ESTIMATOR: {metric: value}}}}``, strict JSON."""
     p = out / "metrics.json"
-    p.write_text(json.dumps({"points": points}, indent=2, allow_nan=False) + "\n")
+    write_text(p, json.dumps({"points": points}, indent=2, allow_nan=False) + "\n",
+               "experiment file", force=True)
     return p
 
 
@@ -500,7 +508,7 @@ def write_robustness_table(out: Path, points: Sequence[Point],
             lines.append(f"| {e} | " + " | ".join(cells) + " |")
         lines.append("")
     p = out / "table.md"
-    p.write_text("\n".join(lines))
+    write_text(p, "\n".join(lines), "experiment file", force=True)
     return p
 
 
@@ -547,7 +555,7 @@ def write_robustness_plots(out: Path, points: Sequence[Point],
         fig.subplots_adjust(left=0.08, right=0.98, bottom=0.07, top=0.93, hspace=0.12,
                             wspace=0.22)
         p = out / f"robustness_{param.replace('.', '_')}.png"
-        fig.savefig(p, dpi=100)
+        _png(fig, p)
         plt.close(fig)
         paths.append(p)
     return paths

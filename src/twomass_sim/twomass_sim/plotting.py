@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from twomass_common.files import write_with
+
 __all__ = ["plot_bag", "plot_run"]
 
 
@@ -59,8 +61,11 @@ def plot_run(table: Mapping[str, Any], out: str | Path, *, title: str = "") -> P
     # Fixed margins: tight_layout costs seconds on a loaded machine and gains nothing here.
     fig.subplots_adjust(left=0.11, right=0.98, bottom=0.07, top=0.95, hspace=0.1)
     p = Path(out)
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
+    try:
+        write_with(p, lambda fh: fig.savefig(fh, format="png", dpi=100), "figure",
+                   force=True)
+    finally:
+        plt.close(fig)
     return p
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from twomass_common.errors import ConfigError
+from twomass_common.files import write_text
 from twomass_common.scenarios import BUILTIN
 
 __all__ = ["PAPER_EQ12", "Report", "ReportSettings", "make_report", "package_versions",
@@ -437,12 +438,12 @@ def make_report(out: str | Path, *, quick: bool = False,
         ("`fig8/`, `fig10/`", "`twomass experiment` output: bags, metrics.json, table.md, "
          "PNGs"),
         ("`settings.json`", "settings, timings and versions of this report")])
-    (d / "settings.json").write_text(json.dumps(
+    write_text(d / "settings.json", json.dumps(
         {"settings": dataclasses.asdict(s), "timings_s": timings,
          "versions": package_versions(), "python": platform.python_version()},
-        indent=1) + "\n")
-    (d / "report.md").write_text(render_markdown(rep))
+        indent=1) + "\n", "report file", force=True)
+    write_text(d / "report.md", render_markdown(rep), "report file", force=True)
     page = d / "report.html"
-    page.write_text(render_html(rep))
+    write_text(page, render_html(rep), "report file", force=True)
     echo(f"done in {timings['total']:.1f} s: {d / 'report.md'}, {page.resolve()}")
     return page, failed

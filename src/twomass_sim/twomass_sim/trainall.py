@@ -90,7 +90,7 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
                                          "bag": "testing scenario, same preset"}
                 made[(recipe.name, target)] = model
                 path = root / preset / f"{recipe.name}_{target}.json"
-                modelfile.save(model, path)
+                modelfile.save(model, path, force=True)  # remakes the set
                 t = model.metrics["test"]
                 print(f"{preset:5s} {recipe.name:9s} {target}: {model.connections:2d} "
                       f"connections, testing eq. 12 {t['eq12_percent']:.4f} %, max "
@@ -147,7 +147,7 @@ def train_robust(*, work: Path, models: Path | None = None, restarts: int | None
                 model.metrics[f"test_T2x{f}"] = {**_test_metrics(model, tests[f]),
                                                  "bag": f"testing scenario, rig, T2 x{f}"}
             path = root / ROBUST / f"{recipe.name}_{target}.json"
-            modelfile.save(model, path)
+            modelfile.save(model, path, force=True)  # remakes the set
             t = [model.metrics[k]["eq12_percent"] for k in ("test_T2x0.5", "test",
                                                             "test_T2x2")]
             print(f"{ROBUST} {recipe.name} {target}: {model.connections} connections, "

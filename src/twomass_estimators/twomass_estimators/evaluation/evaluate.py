@@ -17,13 +17,14 @@ from typing import Any
 import numpy as np
 
 from twomass_common.errors import ConfigError, ModelFileError, TwomassError
+from twomass_common.files import OutputFiles, os_reason
 from twomass_estimators import registry
 from twomass_estimators.base import run_open_loop
 from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural.dataset import RunArrays, load_runs
 from twomass_estimators.neural.modelfile import first_non_finite
 
-__all__ = ["Evaluation", "evaluate_run", "format_table", "write_outputs"]
+__all__ = ["Evaluation", "check_folder", "evaluate_run", "format_table", "write_outputs"]
 
 REFERENCE = "kalman"  # estimator whose ms the others are also compared with
 
@@ -134,29 +135,56 @@ def format_table(ev: Evaluation) -> str:
     return "\n".join(lines)
 
 
-def write_outputs(ev: Evaluation, out: str | Path, *, plots: bool = True) -> list[Path]:
-    """Write metrics.json, estimates.csv and the PNG plots into folder ``out``."""
-    d = Path(out)
+def check_folder(out: str | Path, names: list[str], *, force: bool = False) -> Path:
+    """Refuse an output folder that is a link or not a folder, or holds one of ``names``."""
+    shown = str(out)
+    if not shown:
+        raise ConfigError("output folder '': expected a folder name")
+    d = Path(shown)
+    if d.is_symlink():
+        raise ConfigError(f"output folder '{shown}' is a symbolic link (outputs are never "
+                          "written through a link; expected a folder name)")
+    if d.exists() and not d.is_dir():
+        raise ConfigError(f"output folder '{shown}' is not a folder")
+    files = OutputFiles("output file", force=force)
+    for name in names:
+        if d.is_dir():
+            files.check(d / name)
+    return d
+
+
+def write_outputs(ev: Evaluation, out: str | Path, *, plots: bool = True,
+                  force: bool = False) -> list[Path]:
+    """Write metrics.json, estimates.csv and the PNG plots into folder ``out``.
+
+    Each file is checked first (an existing one only with ``force``, never a link) and
+    all are renamed into place together once every one is complete.
+    """
+    names = ["metrics.json", "estimates.csv"]
+    if plots:
+        names += [f"{n}.png" for n in sorted(ev.estimates)]
+        names += ["errors.png"] if ev.metrics["estimators"] else []
+    d = check_folder(out, names, force=force)
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ConfigError(f"output folder '{d}': cannot create ({exc.strerror})") from None
-    written = [d / "metrics.json", d / "estimates.csv"]
+        raise ConfigError(f"output folder '{out}': cannot create ({os_reason(exc)})") from None
+    check_folder(out, names, force=force)
     try:
         text = json.dumps(ev.metrics, indent=1, allow_nan=False)
     except ValueError:
         raise ConfigError(f"metrics of {ev.run.path} hold a non-finite number; "
                           "metrics.json not written") from None
-    names = sorted(ev.estimates)
-    cols = [ev.run.t, ev.run.w2, ev.run.ms]
     header = ["t", "w2", "ms"]
-    for n in names:
+    cols = [ev.run.t, ev.run.w2, ev.run.ms]
+    for n in sorted(ev.estimates):
         header += [f"{n}.w2", f"{n}.ms"]
         cols += list(ev.estimates[n])
     table = np.column_stack(cols)
-    try:
-        written[0].write_text(text + "\n")
-        with written[1].open("w", newline="") as fh:
+    files = OutputFiles("output file", force=force)
+    with files:
+        files.write_text(d / "metrics.json", text + "\n")
+        with files.open(d / "estimates.csv", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)
             for row in table:
@@ -164,7 +192,5 @@ def write_outputs(ev: Evaluation, out: str | Path, *, plots: bool = True) -> lis
         if plots:
             from twomass_estimators.evaluation.plots import plot_evaluation
 
-            written += plot_evaluation(ev, d)
-    except OSError as exc:
-        raise ConfigError(f"output folder '{d}': cannot write ({exc.strerror})") from None
-    return written
+            plot_evaluation(ev, d, files)
+    return [d / n for n in names]

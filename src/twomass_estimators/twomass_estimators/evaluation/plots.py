@@ -7,13 +7,24 @@ from typing import Any
 
 import matplotlib
 
+from twomass_common.files import OutputFiles
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 __all__ = ["plot_evaluation", "plot_study"]
 
 
-def plot_evaluation(ev: Any, out: Path) -> list[Path]:
+def _save(fig: Any, p: Path, files: OutputFiles | None) -> None:
+    """Save a figure; through ``files`` (whole or not at all) when given."""
+    if files is None:
+        fig.savefig(p, dpi=110)
+    else:
+        with files.open(p, binary=True) as fh:
+            fig.savefig(fh, format="png", dpi=110)
+
+
+def plot_evaluation(ev: Any, out: Path, files: OutputFiles | None = None) -> list[Path]:
     """Per estimator: real and estimated w2 and ms with their errors (Figs. 5-6); eq. 12 bars
     of every estimator (Fig. 7)."""
     run = ev.run
@@ -33,7 +44,7 @@ def plot_evaluation(ev: Any, out: Path) -> list[Path]:
                                  fontsize=10)
         fig.tight_layout()
         p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
+        _save(fig, p, files)
         plt.close(fig)
         paths.append(p)
     names = sorted(ev.metrics["estimators"])
@@ -50,13 +61,14 @@ def plot_evaluation(ev: Any, out: Path) -> list[Path]:
                      fontsize=10)
         fig.tight_layout()
         p = out / "errors.png"
-        fig.savefig(p, dpi=110)
+        _save(fig, p, files)
         plt.close(fig)
         paths.append(p)
     return paths
 
 
-def plot_study(rows: list[dict[str, Any]], out: Path) -> Path:
+def plot_study(rows: list[dict[str, Any]], out: Path,
+               files: OutputFiles | None = None) -> Path:
     """Eq. 12 against hidden units, one line per input window, per target and network."""
     targets = sorted({r["target"] for r in rows})
     archs = sorted({r["arch"] for r in rows})
@@ -77,6 +89,6 @@ def plot_study(rows: list[dict[str, Any]], out: Path) -> Path:
             ax[i, j].legend(fontsize=7)
     fig.tight_layout()
     p = out / "study.png"
-    fig.savefig(p, dpi=110)
+    _save(fig, p, files)
     plt.close(fig)
     return p

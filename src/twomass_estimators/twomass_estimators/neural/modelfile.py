@@ -17,11 +17,14 @@ from typing import Any
 import numpy as np
 
 from twomass_common.errors import ModelFileError
+from twomass_common.files import check_output, os_reason, read_input, write_text
+from twomass_common.loading import StrictLoadError, parse_json, shorten
 from twomass_estimators.neural.arch import Arch
 from twomass_estimators.neural.features import InputDesign
 from twomass_estimators.neural.norm import TARGETS, Normalisation
 
-__all__ = ["FORMAT", "VERSION", "NeuralModel", "first_non_finite", "load", "save"]
+__all__ = ["FORMAT", "VERSION", "NeuralModel", "check_writable", "first_non_finite", "load",
+           "save"]
 
 FORMAT = "twomass-estimator-model"
 VERSION = 1
@@ -95,8 +98,12 @@ def first_non_finite(obj: Any, where: str = "") -> str | None:
     return None
 
 
-def save(model: NeuralModel, path: str | Path) -> None:
-    """Write ``model`` as JSON (parent folders are created); every number must be finite."""
+def save(model: NeuralModel, path: str | Path, *, force: bool = False) -> None:
+    """Write ``model`` as JSON (parent folders are created); every number must be finite.
+
+    By the output rules of ``twomass_common.files``: an existing file only with
+    ``force``, never through a symbolic link, and written whole or not at all.
+    """
     p = Path(path)
     doc = model.to_dict()
     bad = first_non_finite(doc)
@@ -106,10 +113,20 @@ def save(model: NeuralModel, path: str | Path) -> None:
         raise ModelFileError(f"model file '{p}': not written, {bad} is not a finite number "
                              "(the training or pruning diverged)")
     try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        if str(path):
+            p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ModelFileError(f"model file '{p}': cannot write ({exc.strerror})") from None
+        raise ModelFileError(f"model file '{path}': cannot create its folder "
+                             f"({os_reason(exc)})") from None
+    write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n", "model file",
+               force=force, error=ModelFileError)
+
+
+def check_writable(path: str | Path, *, force: bool = False) -> None:
+    """Refuse a model file ``save`` would refuse, before the work that makes it."""
+    if str(path) and not Path(path).parent.exists():
+        return  # save creates the folder
+    check_output(path, "model file", force=force, error=ModelFileError)
 
 
 def _array(doc: dict[str, Any], section: str, name: str, shape: tuple[int, ...],
@@ -118,8 +135,10 @@ def _array(doc: dict[str, Any], section: str, name: str, shape: tuple[int, ...],
     if not isinstance(sec, dict) or name not in sec:
         raise ModelFileError(f"{where}: {section} lacks {name!r}")
     try:
+        if _has_bool(sec[name]):
+            raise TypeError(name)  # JSON true is 1.0 to numpy; not a weight
         a = np.asarray(sec[name], dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ModelFileError(f"{where}: {section}.{name} must be numbers") from None
     if a.size == 0 and int(np.prod(shape)) == 0:
         return a.reshape(shape)
@@ -131,6 +150,12 @@ def _array(doc: dict[str, Any], section: str, name: str, shape: tuple[int, ...],
     return a
 
 
+def _has_bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, list) and any(_has_bool(v) for v in value)
+
+
 def from_dict(doc: Any, where: str, *, target: str | None = None) -> NeuralModel:
     """Rebuild and check a model from its JSON document."""
     if not isinstance(doc, dict):
@@ -140,7 +165,7 @@ def from_dict(doc: Any, where: str, *, target: str | None = None) -> NeuralModel
         raise ModelFileError(f"{where}: missing field {missing[0]!r} (a model file has: "
                              f"{', '.join(_REQUIRED)})")
     if doc["format"] != FORMAT:
-        raise ModelFileError(f"{where}: format {doc['format']!r}, expected {FORMAT!r}")
+        raise ModelFileError(f"{where}: format {shorten(doc['format'])}, expected {FORMAT!r}")
     bad = first_non_finite(doc)
     if bad is not None:
         raise ModelFileError(f"{where}: {bad} is not a finite number (expected finite "
@@ -150,9 +175,9 @@ def from_dict(doc: Any, where: str, *, target: str | None = None) -> NeuralModel
             raise ModelFileError(f"{where}: {key} must be a "
                                  f"{'mapping' if kind is dict else 'list'}")
     if doc["version"] != VERSION:
-        raise ModelFileError(f"{where}: version {doc['version']!r}, expected {VERSION}")
+        raise ModelFileError(f"{where}: version {shorten(doc['version'])}, expected {VERSION}")
     if doc["target"] not in TARGETS:
-        raise ModelFileError(f"{where}: target {doc['target']!r}, expected one of "
+        raise ModelFileError(f"{where}: target {shorten(doc['target'])}, expected one of "
                              f"{', '.join(TARGETS)}")
     if target is not None and doc["target"] != target:
         raise ModelFileError(f"{where}: this is a model of {doc['target']}, expected a "
@@ -196,7 +221,7 @@ def from_dict(doc: Any, where: str, *, target: str | None = None) -> NeuralModel
                         dict(doc["training"] or {}), dict(doc["metrics"] or {}),
                         list(doc.get("history") or []))
     if model.connections != doc["connections"]:
-        raise ModelFileError(f"{where}: connections = {doc['connections']!r} but the "
+        raise ModelFileError(f"{where}: connections = {shorten(doc['connections'])} but the "
                              f"weights hold {model.connections} nonzero values")
     return model
 
@@ -208,22 +233,16 @@ _SHIPPED = Path(__file__).resolve().parents[1] / "models"
 def load(path: str | Path, *, target: str | None = None) -> NeuralModel:
     """Read and check a model file; ``target`` (w2 or ms) must match when given."""
     p = Path(path)
+    text = read_input(p, "model file", error=ModelFileError, missing_hint=(
+        f" (the shipped models are in {_SHIPPED}/<preset>/, made again by `twomass "
+        "train-all`; `twomass train` makes one of your own)"))
     try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ModelFileError(f"model file '{p}' does not exist (the shipped models are in "
-                             f"{_SHIPPED}/<preset>/, made again by `twomass train-all`; "
-                             "`twomass train` makes one of your own)") from None
-    except OSError as exc:
-        raise ModelFileError(f"model file '{p}': cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise ModelFileError(f"model file '{p}': not UTF-8 text (byte {exc.start}); "
-                             "expected a JSON model file") from None
-    try:
-        doc = json.loads(text)
+        doc = parse_json(text)
     except json.JSONDecodeError as exc:
         raise ModelFileError(f"model file '{p}' is not valid JSON (line {exc.lineno}: "
                              f"{exc.msg})") from None
+    except StrictLoadError as exc:
+        raise ModelFileError(f"model file '{p}': {exc}") from None
     except RecursionError:
         raise ModelFileError(f"model file '{p}' is nested too deeply to be a model "
                              "file") from None
