@@ -9,7 +9,6 @@ unparsable, other counts or topics) or damage in the file is a problem that name
 
 from __future__ import annotations
 
-import sqlite3
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 import yaml
 
 from twomass_bags.salvage import Damage, McapScan
+from twomass_bags.sqlitescan import SqliteScan, plain_file
 from twomass_common.errors import BagError
 
 __all__ = ["Health", "fmt_s", "inspect", "read_metadata", "storage_file"]
@@ -28,10 +28,12 @@ def storage_file(bag: Path) -> tuple[str, Path]:
         raise BagError(f"bag '{bag}' does not exist")
     if not bag.is_dir():
         raise BagError(f"'{bag}' is not a rosbag2 bag: expected a bag folder")
-    found = [(s, f) for s, ext in (("mcap", "*.mcap"), ("sqlite3", "*.db3"))
+    found = [(s, f) for s, ext in (("mcap", "*.mcap"), ("sqlite3", "*.db3"),
+                                   ("sqlite3", "*.db3.zstd"))
              for f in sorted(bag.glob(ext))]
     if not found:
-        raise BagError(f"'{bag}' is not a rosbag2 bag: no .mcap or .db3 file in it")
+        raise BagError(f"'{bag}' is not a rosbag2 bag: no .mcap, .db3 or .db3.zstd file in "
+                       "it")
     if len(found) > 1:
         raise BagError(f"bag '{bag}' has {len(found)} storage files (expected one; split "
                        "bags are not repaired)")
@@ -100,7 +102,7 @@ class Health:
         lines = []
         for d in self.damage:
             a, b = d.time_range()
-            what = f"bytes {d.start}-{d.end}: {d.reason}"
+            what = f"{d.unit} {d.start}-{d.end}: {d.reason}"
             if d.lost:
                 what += "; lost there: " + ", ".join(
                     f"{self.topics_by_channel.get(c, f'channel {c}')} {n}"
@@ -189,21 +191,31 @@ def _inspect_mcap(h: Health) -> None:
 
 
 def _inspect_sqlite(h: Health) -> None:
+    """Read every row that can be read (``sqlitescan``), damaged pages or not."""
     try:
-        con = sqlite3.connect(f"file:{h.file}?mode=ro", uri=True)
-        try:
-            names = dict(con.execute("SELECT id, name FROM topics"))
-            for name in names.values():
-                h.counts.setdefault(str(name), 0)
-            for tid, n in con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY "
-                                      "topic_id"):
-                if tid in names:
-                    h.counts[str(names[tid])] += int(n)
-            lo, hi = con.execute("SELECT MIN(timestamp), MAX(timestamp) FROM messages "
-                                 "WHERE topic_id IN (SELECT id FROM topics)").fetchone()
-            if lo is not None:
-                h.t_min, h.t_max = int(lo), int(hi)
-        finally:
-            con.close()
-    except sqlite3.DatabaseError as exc:
-        h.problems.append(f"storage file {h.file.name} is not a readable sqlite3 bag ({exc})")
+        with plain_file(h.file) as db:
+            scan = SqliteScan(db)
+            try:
+                names = {tid: t.name for tid, t in scan.topics.items()}
+                h.topics_by_channel = dict(names)
+                for name in names.values():
+                    h.counts.setdefault(name, 0)
+                lo, hi = 2**63, -1
+                for tid, t, _data in scan.messages():
+                    if tid in names:
+                        h.counts[names[tid]] += 1
+                        lo, hi = min(lo, t), max(hi, t)
+                if hi >= 0:
+                    h.t_min, h.t_max = lo, hi
+            finally:
+                scan.close()
+    except BagError as exc:
+        h.problems.append(str(exc))
+        return
+    h.damage = scan.damage
+    if scan.damage:
+        first = scan.damage[0]
+        more = f" and {len(scan.damage) - 1} more damaged range(s)" if len(scan.damage) > 1 \
+            else ""
+        h.problems.append(f"storage file {h.file.name} is damaged: rows {first.start}-"
+                          f"{first.end} cannot be read ({first.reason}){more}")

@@ -11,8 +11,11 @@ stays untouched and the repair is an error.
 
 from __future__ import annotations
 
+import fcntl
+import os
 import shutil
 import sqlite3
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,8 +31,10 @@ from twomass_bags.bagio import RUN_INFO_KEY, STORAGES
 from twomass_bags.codec import typestore
 from twomass_bags.health import inspect, read_metadata, storage_file
 from twomass_bags.salvage import McapChannel, McapScan, plain_mcap_count
+from twomass_bags.sqlitescan import SqliteScan, plain_file
 from twomass_common import topics
 from twomass_common.errors import BagError
+from twomass_common.files import os_reason
 
 __all__ = ["RepairReport", "needs_repair", "plain_read_count", "repair"]
 
@@ -80,15 +85,19 @@ def plain_read_count(bag: str | Path) -> int:
     if storage == "mcap":
         best = max(best, plain_mcap_count(file))
     else:
+        n = 0
         try:
-            con = sqlite3.connect(f"file:{file}?mode=ro", uri=True)
-            try:
-                best = max(best, int(con.execute("SELECT COUNT(*) FROM messages")
-                                     .fetchone()[0]))
-            finally:
-                con.close()
-        except sqlite3.DatabaseError:
+            with plain_file(file) as db:
+                con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+                try:
+                    # Read, not COUNT(*): an index can count rows whose page is unreadable.
+                    for _ in con.execute("SELECT data FROM messages"):
+                        n += 1
+                finally:
+                    con.close()
+        except (sqlite3.DatabaseError, BagError):
             pass
+        best = max(best, n)
     return best
 
 
@@ -176,26 +185,22 @@ def _mcap_items(scan: McapScan, yml: dict[str, dict[str, Any]], skipped: list[st
 
 
 def _sqlite_items(path: Path) -> Iterator[_Topic | tuple[_Topic, int, bytes]]:
-    """Committed rows of a recorder's sqlite3 file (a killed writer keeps its commits)."""
-    try:
-        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-        defs = {row[0]: row[1] for row in con.execute(
-            "SELECT topic_type, encoded_message_definition FROM message_definitions")}
-        found: dict[int, _Topic] = {}
-        for tid, name, msgtype, qos_text, thash in con.execute(
-                "SELECT id, name, type, offered_qos_profiles, type_description_hash "
-                "FROM topics"):
-            msgdef = defs.get(msgtype, "")
-            found[tid] = _Topic(name, msgtype, msgdef, _rihs01(msgtype, thash or "", msgdef),
-                                _qos(qos_text))
-            yield found[tid]
-        for tid, t_ns, data in con.execute(
-                "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id"):
-            if tid in found:
-                yield found[tid], int(t_ns), bytes(data)
-        con.close()
-    except sqlite3.DatabaseError as exc:
-        raise BagError(f"bag file '{path}' is not a readable sqlite3 bag ({exc})") from None
+    """Every readable row of a sqlite3 file (a killed writer keeps its commits; a damaged
+    page costs its rows only), compressed or not."""
+    with plain_file(path) as db:
+        scan = SqliteScan(db)
+        try:
+            found: dict[int, _Topic] = {}
+            for tid, t in sorted(scan.topics.items()):
+                msgdef = scan.definitions.get(t.msgtype, "")
+                found[tid] = _Topic(t.name, t.msgtype, msgdef,
+                                    _rihs01(t.msgtype, t.type_hash, msgdef), _qos(t.qos))
+                yield found[tid]
+            for tid, t_ns, data in scan.messages():
+                if tid in found:
+                    yield found[tid], t_ns, data
+        finally:
+            scan.close()
 
 
 def _custom_data(meta: dict[str, Any] | None, scan: McapScan | None,
@@ -232,14 +237,49 @@ def _count(bag: Path) -> int:
         return sum(1 for _ in reader.messages())
 
 
+_LOCK = "owner.lock"  # held (flock) by the repair that works in the folder
+_YOUNG = 5.0  # s: a folder this new without its lock may be a repair just starting
+
+
+def _own(work: Path) -> int:
+    """Mark ``work`` as this process's: a lock that ends with the process, however it ends."""
+    fd = os.open(work / _LOCK, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    os.write(fd, f"{os.getpid()}\n".encode())
+    return fd
+
+
+def _clear_stale(work: Path) -> None:
+    """Remove the work folder of a repair that was killed (nobody holds its lock)."""
+    if not work.is_dir() or work.is_symlink():
+        return
+    try:
+        fd = os.open(work / _LOCK, os.O_RDWR | os.O_CLOEXEC)
+    except FileNotFoundError:
+        if time.time() - work.stat().st_mtime < _YOUNG:
+            return  # another repair may have just made it: in the way
+        shutil.rmtree(work, ignore_errors=True)
+        return
+    except OSError:
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return  # a live repair holds it: in the way
+    finally:
+        os.close(fd)
+    shutil.rmtree(work, ignore_errors=True)
+
+
 def repair(bag: str | Path, *, compress: bool = True, keep_backup: bool = True) -> RepairReport:
     """Rebuild ``bag`` from its intact records; the original becomes BAG.damaged."""
     path = Path(bag)
     storage, file = storage_file(path)
     work = path.with_name(f".{path.name}.repairing")
     backup = path.with_name(path.name + ".damaged")
+    _clear_stale(work)
     for p in (work, backup):
-        if p.exists():
+        if os.path.lexists(p):
             raise BagError(f"'{p}' is in the way (remove it to repair '{path}')")
     health = inspect(path)
     plain = plain_read_count(path)
@@ -248,7 +288,13 @@ def repair(bag: str | Path, *, compress: bool = True, keep_backup: bool = True) 
     scan = McapScan(file) if storage == "mcap" else None
     skipped: list[str] = []
     source = _mcap_items(scan, yml, skipped) if scan is not None else _sqlite_items(file)
-    work.mkdir()
+    try:
+        work.mkdir()
+        lock = _own(work)
+    except OSError as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        raise BagError(f"repairing '{path}': cannot write beside it ({os_reason(exc)}); the "
+                       "original is unchanged") from None
     tmp = work / path.name  # the storage file is named after the bag, as rosbags does
     report = RepairReport(path, storage, plain=plain)
     run_info: str | None = None
@@ -279,11 +325,13 @@ def repair(bag: str | Path, *, compress: bool = True, keep_backup: bool = True) 
         written = _count(tmp)
     except OSError as exc:
         shutil.rmtree(work, ignore_errors=True)
-        raise BagError(f"repairing '{path}': cannot write '{work}' ({exc.strerror}); the "
+        raise BagError(f"repairing '{path}': cannot write '{work}' ({os_reason(exc)}); the "
                        "original is unchanged") from None
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
+    finally:
+        os.close(lock)
     report.complete = not health.damage and not health.problems
     report.damage = health.damage_lines() + [f"left out: {w}" for w in skipped]
     report.lost = {t: n - report.counts.get(t, 0) for t, n in (health.expected or {}).items()
@@ -293,9 +341,14 @@ def repair(bag: str | Path, *, compress: bool = True, keep_backup: bool = True) 
         why = ("no intact message was found" if written == 0 else
                f"the repaired bag would hold {written} messages, a plain read gives {plain}")
         raise BagError(f"repairing '{path}': {why}; the original is kept unchanged")
-    path.rename(backup)
+    try:
+        path.rename(backup)
+    except OSError as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        raise BagError(f"repairing '{path}': cannot move the original aside "
+                       f"({os_reason(exc)}); it is unchanged") from None
     tmp.rename(path)
-    work.rmdir()
+    shutil.rmtree(work, ignore_errors=True)
     if keep_backup:
         report.backup = backup
     else:

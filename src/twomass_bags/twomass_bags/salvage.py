@@ -76,6 +76,7 @@ class Damage:
     t_before: int | None = None  # last recovered log time before the damage
     t_after: int | None = None  # first recovered log time after it
     lost: dict[int, int] = field(default_factory=dict)  # channel id -> messages, if indexed
+    unit: str = "bytes"  # what start and end count (sqlite3: "rows", by id)
 
     def time_range(self) -> tuple[int | None, int | None]:
         """The lost time range: exact when indexed, else between the neighbours."""

@@ -85,6 +85,10 @@ def _repair(args: argparse.Namespace) -> int:
         state = "nothing was damaged"
     elif rep.lost:
         state = f"{sum(rep.lost.values())} messages lost"
+    elif rep.damage:
+        # The bag's own counts do not cover what the damaged ranges held.
+        state = (f"{len(rep.damage)} damaged range(s) lost, listed above; how many messages "
+                 "they held is not known")
     else:
         state = "every message the bag should hold was recovered"
     kept = (f"original kept in {rep.backup}" if rep.backup else "original deleted")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ctypes
+import errno
 import signal
 import socket
 import subprocess
@@ -33,14 +34,21 @@ def check_address(host: str, port: int, option: str = "--port") -> None:
                           f"free port; default {DEFAULT_PORT})")
     if not host.strip():
         raise ConfigError("--host '': expected an address to listen on, e.g. 127.0.0.1")
-    if port == 0:
-        return
+    try:
+        socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError):
+        raise ConfigError(f"--host {host}: not an address or host name this machine can "
+                          "listen on (expected e.g. 127.0.0.1)") from None
     with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
         # As the server will: a connection of a previous viewer in TIME_WAIT is no clash.
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((host, port))
         except OSError as exc:
+            if exc.errno in (errno.EADDRNOTAVAIL, errno.EAFNOSUPPORT) or port == 0:
+                raise ConfigError(f"--host {host}: cannot listen there ({exc.strerror}); "
+                                  "expected an address of this machine, e.g. "
+                                  "127.0.0.1") from None
             raise ConfigError(f"{option} {port}: cannot listen on {host}:{port} "
                               f"({exc.strerror}); expected a free port, e.g. "
                               f"{option} {port + 1}") from None
@@ -87,6 +95,10 @@ def _run(args: argparse.Namespace) -> int:
     from twomass_nodes import viewer
 
     check_address(args.host, args.port)
+    if args.host.strip() in ("0.0.0.0", "::", "[::]"):
+        print(f"twomass view: warning: --host {args.host} serves every network interface, and "
+              "the server has no authentication: anyone who reaches this machine sees the "
+              "graph's topics", file=sys.stderr, flush=True)
     return viewer.main(["twomass-viewer", "--ros-args", "-p", f"host:={args.host}",
                         "-p", f"port:={args.port}"])
 

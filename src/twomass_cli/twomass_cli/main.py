@@ -33,6 +33,26 @@ COMMANDS = (
 )
 
 
+# Commands that start rclpy (for bag: its subcommands that do): the ROS environment is
+# checked before, so that a bad one is one line, not a DDS banner.
+ROS_COMMANDS = {"launch", "topic", "node", "param", "estimator", "use", "view"}
+ROS_BAG_COMMANDS = {"play", "record", "replay"}
+
+
+def _needs_ros(args: argparse.Namespace) -> bool:
+    if args.command == "bag":
+        return getattr(args, "bag_command", "") in ROS_BAG_COMMANDS
+    return args.command in ROS_COMMANDS
+
+
+def _readable_output() -> None:
+    """Never fail on printing: a path the terminal's encoding lacks is escaped, not fatal."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            reconfigure(errors="backslashreplace")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
     parser = argparse.ArgumentParser(
@@ -47,9 +67,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand; bad input is one line on stderr and exit code 2."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    _readable_output()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if _needs_ros(args):
+            from twomass_nodes.session import check_environment
+
+            check_environment()
         return int(args.func(args) or 0)
     except TwomassError as exc:
         print(f"twomass: error: {exc}", file=sys.stderr)

@@ -82,7 +82,8 @@ class ControllerNode(SampleNode):
         timeout = float(declare_value(
             self, "feedback_timeout", 0.0, "how long the source in use may stay silent "
             f"before the fallback (0: {LOCKSTEP_TIMEOUT:g} s of wall-clock time in "
-            f"lockstep, {REALTIME_TIMEOUT_SAMPLES} periods in real time)", unit="s", lo=0.0))
+            f"lockstep, {REALTIME_TIMEOUT_SAMPLES} periods in real time)", unit="s", lo=0.0,
+            hi=3600.0))
         for name, value in (("feedback", self.feedback), ("feedback_fallback", self.fallback)):
             why = self._check_source_name(name, value)
             if why:

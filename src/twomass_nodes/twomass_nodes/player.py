@@ -9,7 +9,6 @@ Pause and resume: service ``~/pause`` (std_srvs/SetBool) or the space key on a T
 
 from __future__ import annotations
 
-import math
 import select
 import sys
 import threading
@@ -30,6 +29,9 @@ __all__ = ["PlayOptions", "Player", "play"]
 _DEPTH = 1000  # per-publisher history: a slow subscriber must not lose messages
 
 
+MIN_RATE, MAX_RATE = 1e-3, 1e6  # speed factors of a play
+MAX_SECONDS = 1e9  # s, about 30 years: any offset into or wait for a bag
+
 @dataclass
 class PlayOptions:
     """What ``twomass bag play`` takes."""
@@ -45,12 +47,15 @@ class PlayOptions:
 
     def validate(self) -> None:
         """Reject a rate or offset that cannot be played."""
-        if not (self.rate > 0 and math.isfinite(self.rate)):
-            raise BagError(f"rate {self.rate}: expected a positive factor (1 = real time)")
-        if not (self.start_offset >= 0 and math.isfinite(self.start_offset)):
-            raise BagError(f"start offset {self.start_offset} s: expected >= 0")
-        if self.wait < 0:
-            raise BagError(f"wait {self.wait} s: expected >= 0")
+        # Bounded so that bag time over the rate and the offset in ns stay representable.
+        if not MIN_RATE <= self.rate <= MAX_RATE:
+            raise BagError(f"rate {self.rate:g}: expected a factor from {MIN_RATE:g} to "
+                           f"{MAX_RATE:g} (1 = real time)")
+        if not 0 <= self.start_offset <= MAX_SECONDS:
+            raise BagError(f"start offset {self.start_offset:g} s: expected from 0 to "
+                           f"{MAX_SECONDS:g} s")
+        if not 0 <= self.wait <= MAX_SECONDS:
+            raise BagError(f"wait {self.wait:g} s: expected from 0 to {MAX_SECONDS:g} s")
 
 
 @dataclass

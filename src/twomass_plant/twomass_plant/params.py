@@ -21,6 +21,9 @@ INF_ALLOWED = frozenset({"me_max"})
 MAX_SAMPLES = 2_000_000
 # float64 values the loop keeps per sample: reference, two load torques, time, noise,
 # 3 measured, 6 true, 3 command columns (before any estimator and the bag's messages).
+# Most standard deviation of the torque noise [p.u.]: a thousand times the nominal torque
+# is a measurement of noise only, and far from where any product of it overflows.
+ME_NOISE_MAX = 1e3
 BYTES_PER_SAMPLE = 8 * (3 + 1 + 1 + 3 + 6 + 3)
 # The kernel computes with ppr as a double: larger counts would lose integers.
 _INT_MAX = 2**53
@@ -99,6 +102,12 @@ def check(p: PlantParams, section: str = SECTION) -> None:
             raise ConfigError(f"parameter '{section}.{f.name}' = {v!r}: expected an integer")
     if p.ppr > _INT_MAX:
         raise ConfigError(f"parameter '{section}.ppr' = {p.ppr}: expected <= 2**53")
+    if p.me_noise > ME_NOISE_MAX:
+        # A run draws Gaussian values of several sigma, and the estimators square and sum
+        # the measured torque: bounded here, every signal of the run stays finite.
+        raise ConfigError(f"parameter '{section}.me_noise' = {p.me_noise:g} p.u.: expected "
+                          f"<= {ME_NOISE_MAX:g} p.u. (its few-sigma values must stay finite "
+                          "in every signal)")
     # The kernel divides by these (eqs. 1-3, torque loop, tanh width, encoder speed): a
     # subnormal value passes "> 0" but its reciprocal is inf, and so would be dx/dt.
     divisors = ["T1", "T2", "Tc", "w_stick", "Ts", "w_N"] + (["Tm"] if p.Tm > 0.0 else [])
