@@ -27,9 +27,10 @@ def check_options(rate: float, record: str | None) -> None:
         bag = Path(record)
         if not record.strip() or bag.name in ("", ".", ".."):
             raise ConfigError(f"--record {record!r}: expected the path of a new bag folder")
-        if bag.exists():
-            raise ConfigError(f"output bag '{record}' already exists (expected a new "
-                              "folder: choose another --record or delete that bag)")
+        from twomass_common.files import refuse_existing
+
+        refuse_existing(record, "output bag", hint="choose another --record or delete that "
+                        "bag")
         parent = bag.resolve().parent
         if not parent.is_dir():
             raise ConfigError(f"output bag '{record}': folder '{bag.parent}' does not exist")

@@ -37,6 +37,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 from twomass_common.errors import ConfigError, TwomassError
+from twomass_nodes import logthrottle
 from twomass_nodes.executor import init_or_refuse
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import LATCHED_QOS
@@ -252,6 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Serve until SIGINT/SIGTERM; bad parameters or a port in use exit with 2."""
     node: ViewerNode | None = None
     code = 0
+    sdk_log = logthrottle.install()  # one bad client must not write a line per item
     try:
         if not init_or_refuse(argv):
             return 2
@@ -274,6 +276,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        sdk_log.close()
     return code
 
 
