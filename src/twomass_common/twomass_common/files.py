@@ -54,16 +54,17 @@ def read_input(path: str | Path, what: str, *, error: type[TwomassError] = Confi
         raise error(f"{what} '{name}' does not exist{missing_hint}") from None
     except OSError as exc:
         raise error(f"{what} '{name}': cannot read ({exc.strerror})") from None
+    st = os.fstat(fd)
+    limit = f"expected at most {MAX_INPUT_BYTES // 2**20} MiB"
+    why = ("is a folder (expected a file)" if stat.S_ISDIR(st.st_mode) else
+           "is not a regular file (a device, FIFO or socket); expected a file"
+           if not stat.S_ISREG(st.st_mode) else
+           f"is {st.st_size / 2**20:.1f} MiB ({limit})" if st.st_size > MAX_INPUT_BYTES
+           else "")
+    if why:
+        os.close(fd)
+        raise error(f"{what} '{name}' {why}")
     with os.fdopen(fd, "rb") as fh:
-        st = os.fstat(fd)
-        if stat.S_ISDIR(st.st_mode):
-            raise error(f"{what} '{name}' is a folder (expected a file)")
-        if not stat.S_ISREG(st.st_mode):
-            raise error(f"{what} '{name}' is not a regular file (a device, FIFO or socket); "
-                        "expected a file")
-        limit = f"expected at most {MAX_INPUT_BYTES // 2**20} MiB"
-        if st.st_size > MAX_INPUT_BYTES:
-            raise error(f"{what} '{name}' is {st.st_size / 2**20:.1f} MiB ({limit})")
         try:
             data = fh.read(MAX_INPUT_BYTES + 1)
         except OSError as exc:
