@@ -59,7 +59,7 @@ def test_check_output_rules(tmp_path: Path) -> None:
     assert check_output(tmp_path / "new.json", "model file") == tmp_path / "new.json"
     old = tmp_path / "old.json"
     old.write_text("{}")
-    with pytest.raises(ConfigError, match="already exists.*--force"):
+    with pytest.raises(ConfigError, match=r"already exists.*--force"):
         check_output(old, "model file")
     assert check_output(old, "model file", force=True) == old
     link = tmp_path / "link.json"
