@@ -31,6 +31,12 @@ STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 RUN_INFO_KEY = "twomass.run_info"
 
 
+def _taken(path: Path) -> BagError:
+    """The bag folder was made by another command between our check and our mkdir."""
+    return BagError(f"output bag '{path}' already exists (another command created it at the "
+                    "same moment; choose another output name)")
+
+
 class RunWriter:
     """A rosbag2 writer that keeps what it wrote: on any error it closes, never aborts."""
 
@@ -47,7 +53,10 @@ class RunWriter:
         parent = self.path.parent
         if not parent.is_dir():
             raise BagError(f"output bag '{self.path}': folder '{parent}' does not exist")
-        self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        try:
+            self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        except WriterError:
+            raise _taken(self.path) from None
         if compress:
             # Chunk compression inside MCAP; sqlite3 has only per-file compression.
             mode = CompressionMode.STORAGE if storage == "mcap" else CompressionMode.FILE
@@ -57,10 +66,7 @@ class RunWriter:
         try:
             self._writer.open()
         except WriterError:
-            # Made by another command between the check and here: that one wins.
-            raise BagError(f"output bag '{self.path}' already exists (another command "
-                           "created it at the same moment; choose another output name)") \
-                from None
+            raise _taken(self.path) from None
         except OSError as exc:
             raise BagError(f"output bag '{self.path}': cannot write ({os_reason(exc)})") \
                 from None

@@ -69,6 +69,12 @@ def _os_error(path: Path, exc: OSError) -> BagError:
                     f"is kept, mend it with 'twomass bag repair {path}'")
 
 
+def _taken(path: Path) -> BagError:
+    """The bag folder was made by another command between our check and our mkdir."""
+    return BagError(f"output bag '{path}' already exists (another command created it at the "
+                    "same moment; choose another output name)")
+
+
 class BagRecorder:
     """Writes received messages into a new bag and flushes at least every ``flush_period``."""
 
@@ -94,7 +100,10 @@ class BagRecorder:
         self.storage = storage
         self.flush_period = float(flush_period)
         self._clock = clock
-        self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        try:
+            self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        except WriterError:
+            raise _taken(self.path) from None
         if compress and storage == "mcap":
             # Chunk compression keeps every flushed chunk readable on its own; sqlite3
             # has only whole-file compression, which a killed recorder would never apply.
@@ -102,9 +111,7 @@ class BagRecorder:
         try:
             self._writer.open()
         except WriterError:
-            raise BagError(f"output bag '{self.path}' already exists (another command "
-                           "created it at the same moment; choose another output name)") \
-                from None
+            raise _taken(self.path) from None
         except OSError as exc:
             raise _os_error(self.path, exc) from None
         mcapbulk.install_crc(self._writer)  # chunks with CRC: repair tells intact from damaged
