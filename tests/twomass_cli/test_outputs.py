@@ -120,7 +120,7 @@ def test_evaluate_on_a_full_disk_leaves_nothing(step_bag: Path, tmp_path: Path,
     monkeypatch.setattr(os, "fsync", no_space)
     with pytest.raises(ConfigError, match="the disk is full"):
         write_outputs(ev, out, plots=False)
-    assert list(out.iterdir()) == []
+    assert not out.exists()  # the folder it made for them goes too
     monkeypatch.undo()
     files = write_outputs(ev, out, plots=False)
     assert sorted(p.name for p in files) == ["estimates.csv", "metrics.json"]

@@ -21,6 +21,7 @@ from typing import Any
 from twomass_common import topics
 from twomass_common.config import load_yaml_mapping, to_dict
 from twomass_common.errors import ConfigError
+from twomass_common.loading import shorten
 from twomass_control.controller import ControllerParams
 from twomass_estimators import registry
 from twomass_plant.params import PlantParams
@@ -146,7 +147,7 @@ def find_graph(name_or_path: str) -> Path:
     if cand.exists():
         return cand
     have = sorted(q.stem for q in graphs_dir().glob("*.yaml"))
-    raise ConfigError(f"unknown graph {name_or_path!r} (expected a YAML file or one of: "
+    raise ConfigError(f"unknown graph {shorten(name_or_path)} (expected a YAML file or one of: "
                       f"{', '.join(have) or 'none'} in {graphs_dir()})")
 
 
@@ -170,7 +171,7 @@ def load_graph(name_or_path: str) -> GraphSpec:
     where = str(path)
     extra = set(data) - {"name", "namespace", "nodes"}
     if extra:
-        raise ConfigError(f"{where}: unknown key {sorted(extra)[0]!r} (expected: name, "
+        raise ConfigError(f"{where}: unknown key {shorten(sorted(extra)[0])} (expected: name, "
                           "namespace, nodes)")
     nodes_raw = data.get("nodes")
     if not isinstance(nodes_raw, Mapping) or not nodes_raw:
@@ -178,20 +179,20 @@ def load_graph(name_or_path: str) -> GraphSpec:
                           "..., role: ...}}")
     nodes: list[NodeSpec] = []
     for name, body in nodes_raw.items():
-        w = f"{where}: node {name!r}"
+        w = f"{where}: node {shorten(name)}"
         body = body or {}
         if not isinstance(body, Mapping):
             raise ConfigError(f"{w}: expected a mapping with 'executable'")
         bad = set(body) - _NODE_KEYS
         if bad:
-            raise ConfigError(f"{w}: unknown key {sorted(bad)[0]!r} (expected: "
+            raise ConfigError(f"{w}: unknown key {shorten(sorted(bad)[0])} (expected: "
                               f"{', '.join(sorted(_NODE_KEYS))})")
         exe = body.get("executable")
         if not isinstance(exe, str) or not exe:
             raise ConfigError(f"{w}: missing 'executable' (e.g. twomass-plant)")
         role = str(body.get("role", _role_of(exe)))
         if role not in ROLES:
-            raise ConfigError(f"{w}: role {role!r} (expected one of: {', '.join(ROLES)})")
+            raise ConfigError(f"{w}: role {shorten(role)} (expected one of: {', '.join(ROLES)})")
         if not _NODE_NAME.match(str(name).replace("{estimator}", "x")):
             raise ConfigError(f"{w}: a node name is letters, digits and _ (and may hold "
                               "{estimator})")
@@ -208,18 +209,19 @@ def load_graph(name_or_path: str) -> GraphSpec:
             # Shared processes host the sample nodes only; the recorder must outlive the
             # plant (it is stopped last), so it never shares the plant's process.
             if not _NODE_NAME.match(value):
-                raise ConfigError(f"{w}: {key} {value!r}: a process name is letters, "
+                raise ConfigError(f"{w}: {key} {shorten(value)}: a process name is letters, "
                                   "digits and _")
             if exe not in HOSTABLE:
-                raise ConfigError(f"{w}: {key!r} needs one of the executables "
-                                  f"{', '.join(HOSTABLE)} (got {exe!r})")
+                raise ConfigError(f"{w}: {shorten(key)} needs one of the executables "
+                                  f"{', '.join(HOSTABLE)} (got {shorten(exe)})")
             if args:
                 raise ConfigError(f"{w}: a node in a shared process takes no 'args'")
         flags = {}
         for key, default in (("required", role in REQUIRED_ROLES), ("respawn", False)):
             value = body.get(key, default)
             if not isinstance(value, bool):
-                raise ConfigError(f"{w}: {key!r} must be true or false (got {value!r})")
+                raise ConfigError(f"{w}: {shorten(key)} must be true or false (got "
+                                  f"{shorten(value)})")
             flags[key] = value
         if flags["respawn"] and process:
             raise ConfigError(f"{w}: 'respawn' is for a node in its own process")
@@ -268,8 +270,8 @@ def _check_parameters(spec: NodeSpec, name: str, where: Path, *, estimator: str,
         return
     unknown = sorted(set(spec.parameters) - known)
     if unknown:
-        raise ConfigError(f"{where}: node {name!r} ({Path(spec.executable).name}) has no "
-                          f"parameter {unknown[0]!r} (expected one of: "
+        raise ConfigError(f"{where}: node {shorten(name)} ({Path(spec.executable).name}) has no "
+                          f"parameter {shorten(unknown[0])} (expected one of: "
                           f"{', '.join(sorted(known))})")
 
 
@@ -351,7 +353,7 @@ def plan(graph: GraphSpec, cfg: RunConfig, *, scenario: str, mode: str = "lockst
     ``scenario`` is what the nodes load: a built-in name or a scenario file.
     """
     if mode not in MODES:
-        raise ConfigError(f"mode {mode!r} (expected one of: {', '.join(MODES)})")
+        raise ConfigError(f"mode {shorten(mode)} (expected one of: {', '.join(MODES)})")
     scenario = _scenario_param(scenario)
     out: list[NodeLaunch] = []
     for spec in graph.nodes:

@@ -10,6 +10,7 @@ from typing import Any
 from twomass_common import scenarios
 from twomass_common.config import load_yaml_mapping, override, parse_assignments, to_dict
 from twomass_common.errors import ConfigError
+from twomass_common.loading import shorten
 from twomass_common.scenarios import Scenario
 from twomass_control.controller import ControllerParams, gains
 from twomass_plant.params import PlantParams, check_run, preset
@@ -53,10 +54,10 @@ class RunConfig:
 def _merge(into: dict[str, dict[str, Any]], more: dict[str, Any], where: str) -> None:
     for section, values in more.items():
         if section not in SECTIONS:
-            raise ConfigError(f"{where}: unknown section {section!r} (expected one of: "
+            raise ConfigError(f"{where}: unknown section {shorten(section)} (expected one of: "
                               f"{', '.join(SECTIONS)})")
         if not isinstance(values, dict):
-            raise ConfigError(f"{where}: section {section!r} must be a mapping of "
+            raise ConfigError(f"{where}: section {shorten(section)} must be a mapping of "
                               "parameter: value")
         into.setdefault(section, {}).update(values)
 
@@ -96,7 +97,8 @@ def from_record(info: dict[str, Any], where: str) -> RunConfig:
         return RunConfig(scen, str(info["preset"]), plant_p, ctrl_p, str(info["feedback"]),
                          tuple(info.get("estimators", ())), dict(info.get("models", {})))
     except KeyError as exc:
-        raise BagError(f"{where}: run_info lacks {exc.args[0]!r}; cannot repeat the run") from None
+        raise BagError(f"{where}: run_info lacks {shorten(exc.args[0])}; cannot repeat the "
+                       "run") from None
     except (TypeError, AttributeError, ValueError):
         raise BagError(f"{where}: run_info is malformed (expected the mapping a run "
                        "writes); cannot repeat the run") from None

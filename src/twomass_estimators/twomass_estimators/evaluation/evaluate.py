@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -166,22 +167,33 @@ def write_outputs(ev: Evaluation, out: str | Path, *, plots: bool = True,
         names += ["errors.png"] if ev.metrics["estimators"] else []
     d = check_folder(out, names, force=force)
     try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"output folder '{out}': cannot create ({os_reason(exc)})") from None
-    check_folder(out, names, force=force)
-    try:
         text = json.dumps(ev.metrics, indent=1, allow_nan=False)
     except ValueError:
         raise ConfigError(f"metrics of {ev.run.path} hold a non-finite number; "
                           "metrics.json not written") from None
+    created = not d.exists()
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"output folder '{out}': cannot create ({os_reason(exc)})") from None
+    check_folder(out, names, force=force)
     header = ["t", "w2", "ms"]
     cols = [ev.run.t, ev.run.w2, ev.run.ms]
     for n in sorted(ev.estimates):
         header += [f"{n}.w2", f"{n}.ms"]
         cols += list(ev.estimates[n])
-    table = np.column_stack(cols)
     files = OutputFiles("output file", force=force)
+    try:
+        _write_all(ev, d, files, text, header, np.column_stack(cols), plots)
+    except BaseException:
+        if created:
+            shutil.rmtree(d, ignore_errors=True)  # a folder made for files never written
+        raise
+    return [d / n for n in names]
+
+
+def _write_all(ev: Evaluation, d: Path, files: OutputFiles, text: str, header: list[str],
+               table: np.ndarray, plots: bool) -> None:
     with files:
         files.write_text(d / "metrics.json", text + "\n")
         with files.open(d / "estimates.csv", newline="") as fh:
@@ -193,4 +205,3 @@ def write_outputs(ev: Evaluation, out: str | Path, *, plots: bool = True,
             from twomass_estimators.evaluation.plots import plot_evaluation
 
             plot_evaluation(ev, d, files)
-    return [d / n for n in names]

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from twomass_common.errors import ModelFileError
+from twomass_common.loading import shorten
 
 __all__ = ["FORMS", "SIGNALS", "InputDesign", "InputStream"]
 
@@ -55,7 +56,7 @@ class InputDesign:
         if not (1 <= self.window <= 64):
             raise ModelFileError(f"input window = {self.window}: expected 1..64 samples")
         if self.form not in FORMS:
-            raise ModelFileError(f"input form = {self.form!r}: expected one of "
+            raise ModelFileError(f"input form = {shorten(self.form)}: expected one of "
                                  f"{', '.join(FORMS)}")
         if not (1 <= self.block <= 64):
             raise ModelFileError(f"input block = {self.block}: expected 1..64 samples")
@@ -105,13 +106,13 @@ class InputDesign:
             raise ModelFileError(f"{where}: 'inputs' must be a mapping")
         sig = data.get("signals", list(SIGNALS))
         if list(sig) != list(SIGNALS):
-            raise ModelFileError(f"{where}: inputs.signals = {sig!r}: expected "
+            raise ModelFileError(f"{where}: inputs.signals = {shorten(sig)}: expected "
                                  f"{list(SIGNALS)}")
         try:
             return cls(int(data["window"]), str(data.get("form", "raw")),
                        int(data.get("block", 1)), float(data.get("pole", 0.0)))
         except KeyError as exc:
-            raise ModelFileError(f"{where}: inputs lacks {exc.args[0]!r}") from None
+            raise ModelFileError(f"{where}: inputs lacks {shorten(exc.args[0])}") from None
         except (TypeError, ValueError):
             raise ModelFileError(f"{where}: inputs.window and inputs.block must be "
                                  "integers") from None
