@@ -154,6 +154,8 @@ def test_bag_outputs_onto_dangling_links_and_empty_names(tmp_path: Path) -> None
     assert not (tmp_path / "target").exists()
     _one_line(run_cli("simulate", "--scenario", "step", "--out", ""), "output bag ''")
     _one_line(run_cli("launch", "--scenario", "step", "--record", str(link)), "symbolic link")
+    _one_line(run_cli("bag", "record", "-o", str(link), timeout=60), "symbolic link")
+    assert not (tmp_path / "target").exists()
 
 
 def test_two_bag_writers_of_one_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
