@@ -134,8 +134,7 @@ class _Proc:
                      if ln.strip()]
         except OSError:
             return ""
-        said = [ln for ln in lines if ln.startswith("twomass: error: ")]  # its own words
-        return said[-1] if said else " | ".join(lines[-n:])
+        return " | ".join(lines[-n:])
 
 
 def _exit_text(code: int) -> str:
