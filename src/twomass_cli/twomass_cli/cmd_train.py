@@ -49,19 +49,18 @@ def _check_choices(args: argparse.Namespace) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     _check_choices(args)
-    from twomass_estimators.neural import modelfile
-
-    modelfile.check_writable(args.out, force=args.force)  # before torch and the training
     from twomass_common.config import override
+    from twomass_estimators.neural import modelfile
     from twomass_estimators.neural.dataset import load_runs
     from twomass_estimators.neural.train import TrainConfig
 
-    _threads(args.threads)
     cfg = override(TrainConfig(), {k: v for k, v in vars(args).items() if k in (
         "arch", "target", "hidden", "window", "form", "block", "pole", "val_fraction",
         "seed", "dither_w1", "dither_me") and v is not None}, "train")
     cfg = dataclasses.replace(cfg, lm=_lm_config(args))
     cfg.check()
+    modelfile.check_writable(args.out, force=args.force)  # the options first, then --out
+    _threads(args.threads)
     runs = load_runs(args.bag)
     val_runs = load_runs(args.val_bag) if args.val_bag else []
     t0 = time.perf_counter()
@@ -72,18 +71,17 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _prune(args: argparse.Namespace) -> int:
-    from twomass_estimators.neural import modelfile
-
-    modelfile.check_writable(args.out, force=args.force)
     from twomass_common.config import override
     from twomass_common.errors import ModelFileError
+    from twomass_estimators.neural import modelfile
     from twomass_estimators.neural.dataset import load_runs
     from twomass_estimators.neural.prune import PruneConfig
 
-    _threads(args.threads)
     model = modelfile.load(args.model)
     cfg = override(PruneConfig(), {"tries": args.tries}, "prune")
     cfg = dataclasses.replace(cfg, lm=_lm_config(args, epochs=150, restarts=1, max_fail=30))
+    modelfile.check_writable(args.out, force=args.force)  # before the pruning's minutes
+    _threads(args.threads)
     runs = load_runs(args.bag)
     val_runs = load_runs(args.val_bag) if args.val_bag else []
     t0 = time.perf_counter()
