@@ -17,18 +17,26 @@ from typing import Any, cast
 import numpy as np
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
+from rosbags.rosbag2.errors import WriterError
 
 from twomass_bags import mcapbulk
 from twomass_bags.codec import JointStateCodec, string_cdr, typestore
 from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 from twomass_common.errors import BagError
+from twomass_common.files import os_reason, refuse_existing
 
 __all__ = ["RunData", "RunWriter", "Series", "TolerantReader", "open_tolerant", "read_events",
            "read_run", "sample_table"]
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 RUN_INFO_KEY = "twomass.run_info"
+
+
+def _taken(path: Path) -> BagError:
+    """The bag folder was made by another command between our check and our mkdir."""
+    return BagError(f"output bag '{path}' already exists (another command created it at the "
+                    "same moment; choose another output name)")
 
 
 class RunWriter:
@@ -40,13 +48,17 @@ class RunWriter:
         if storage not in STORAGES:
             raise BagError(f"unknown storage {storage!r} (expected one of: "
                            f"{', '.join(STORAGES)})")
-        if self.path.exists():
-            raise BagError(f"output bag '{self.path}' already exists (expected a new folder: "
-                           "choose another output name or delete that bag)")
+        if not str(path):
+            raise BagError("output bag '': expected a folder name")
+        refuse_existing(path, "output bag", error=BagError,
+                        hint="choose another output name or delete that bag")
         parent = self.path.parent
         if not parent.is_dir():
             raise BagError(f"output bag '{self.path}': folder '{parent}' does not exist")
-        self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        try:
+            self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        except WriterError:
+            raise _taken(self.path) from None
         if compress:
             # Chunk compression inside MCAP; sqlite3 has only per-file compression.
             mode = CompressionMode.STORAGE if storage == "mcap" else CompressionMode.FILE
@@ -55,8 +67,11 @@ class RunWriter:
         self.counts: dict[str, int] = {}
         try:
             self._writer.open()
+        except WriterError:
+            raise _taken(self.path) from None
         except OSError as exc:
-            raise BagError(f"output bag '{self.path}': cannot write ({exc.strerror})") from None
+            raise BagError(f"output bag '{self.path}': cannot write ({os_reason(exc)})") \
+                from None
         mcapbulk.install_crc(self._writer)
 
     def add(self, topic: str, msgtype: str, *, qos: Sequence[Any] = ()) -> None:

@@ -26,6 +26,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Writer
+from rosbags.rosbag2.errors import WriterError
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 
@@ -33,6 +34,7 @@ from twomass_bags import mcapbulk
 from twomass_bags.bagio import STORAGES
 from twomass_bags.codec import typestore
 from twomass_common.errors import BagError
+from twomass_common.files import refuse_existing
 
 __all__ = ["DEFAULT_FLUSH_PERIOD", "BagRecorder", "make_qos"]
 
@@ -67,6 +69,12 @@ def _os_error(path: Path, exc: OSError) -> BagError:
                     f"is kept, mend it with 'twomass bag repair {path}'")
 
 
+def _taken(path: Path) -> BagError:
+    """The bag folder was made by another command between our check and our mkdir."""
+    return BagError(f"output bag '{path}' already exists (another command created it at the "
+                    "same moment; choose another output name)")
+
+
 class BagRecorder:
     """Writes received messages into a new bag and flushes at least every ``flush_period``."""
 
@@ -80,9 +88,10 @@ class BagRecorder:
                            f"{', '.join(STORAGES)})")
         if not flush_period > 0:
             raise BagError(f"flush period {flush_period} s: expected a positive number")
-        if self.path.exists():
-            raise BagError(f"output bag '{self.path}' already exists (expected a new folder: "
-                           "choose another output name or delete that bag)")
+        if not str(path):
+            raise BagError("output bag '': expected a folder name")
+        refuse_existing(path, "output bag", error=BagError,
+                        hint="choose another output name or delete that bag")
         parent = self.path.absolute().parent
         if not parent.is_dir():
             raise BagError(f"output bag '{self.path}': folder '{parent}' does not exist")
@@ -91,13 +100,18 @@ class BagRecorder:
         self.storage = storage
         self.flush_period = float(flush_period)
         self._clock = clock
-        self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        try:
+            self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        except WriterError:
+            raise _taken(self.path) from None
         if compress and storage == "mcap":
             # Chunk compression keeps every flushed chunk readable on its own; sqlite3
             # has only whole-file compression, which a killed recorder would never apply.
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         try:
             self._writer.open()
+        except WriterError:
+            raise _taken(self.path) from None
         except OSError as exc:
             raise _os_error(self.path, exc) from None
         mcapbulk.install_crc(self._writer)  # chunks with CRC: repair tells intact from damaged

@@ -40,6 +40,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
 from twomass_common import topics
 from twomass_common.errors import BagError, ConfigError, TwomassError
+from twomass_common.files import os_reason
 from twomass_nodes.executor import run_nodes, spin_until
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import CLOCK_QOS
@@ -153,6 +154,8 @@ class RecorderNode(Node):
             why = self.failure
         except TwomassError as exc:
             why = str(exc)  # a failed disk: what came before it stays in the bag
+        except OSError as exc:  # a write outside the bag's guard (the disk, mostly)
+            why = f"recorder: cannot write ({os_reason(exc)})"
         finally:
             code = self._close(why)
         return code
@@ -165,19 +168,19 @@ class RecorderNode(Node):
         """Nothing to wait for: the recorder publishes only its progress."""
 
     def _close(self, failure: str) -> int:
-        """Close the bag and print its counts; 2 if the recording or the close failed."""
-        code = 0
-        if failure:
-            print(f"twomass: error: {failure}", file=sys.stderr, flush=True)
-            code = 2
+        """Close the bag and print its counts; 2 if the recording or the close failed.
+
+        The error comes last, after the counts: the launcher quotes the last lines.
+        """
+        error = failure
         try:
             self.bag.close()
         except TwomassError as exc:
-            if code == 0:
-                print(f"twomass: error: {exc}", file=sys.stderr, flush=True)
-            code = 2
+            error = error or str(exc)
         _report(self.bag)
-        return code
+        if error:
+            print(f"twomass: error: {error}", file=sys.stderr, flush=True)
+        return 2 if error else 0
 
     def _declare_topics(self) -> list[str]:
         """The ``topics`` string array; a value of another type is a ConfigError."""

@@ -37,6 +37,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 from twomass_common.errors import ConfigError
+from twomass_nodes import logthrottle
 from twomass_nodes.executor import run_nodes, spin_until
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import LATCHED_QOS
@@ -271,8 +272,12 @@ def _never(_raw: bytes) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Serve until SIGINT/SIGTERM; bad parameters or a port in use exit with 2."""
-    return run_nodes([ViewerNode], lambda nodes, executor: nodes[0].spin(executor),
-                     prog="twomass", args=argv)
+    sdk_log = logthrottle.install()  # one bad client must not write a line per item
+    try:
+        return run_nodes([ViewerNode], lambda nodes, executor: nodes[0].spin(executor),
+                         prog="twomass", args=argv)
+    finally:
+        sdk_log.close()
 
 
 if __name__ == "__main__":
