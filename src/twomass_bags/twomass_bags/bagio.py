@@ -27,6 +27,8 @@ __all__ = ["RunData", "RunWriter", "Series", "TolerantReader", "open_tolerant", 
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 RUN_INFO_KEY = "twomass.run_info"
+# run_info "source" of a measured run brought in by ``twomass bag import`` (no true state).
+IMPORT_SOURCE = "import"
 
 
 class RunWriter:
@@ -424,33 +426,51 @@ def sample_table(run: RunData) -> dict[str, Any]:
     Rows are the samples of the true-state topic; other topics are matched by stamp,
     and a sample a topic lacks is NaN there (a gap is visible, never filled in). Repeated
     stamps and non-finite values in the bag are refused (``_checked``).
+
+    A measured run (``twomass bag import``) has no true state: its rows are the
+    measurement's samples, the measured w1, w2, me stand for the true ones, ms is NaN,
+    mL is the imported load torque (NaN without one), and a signal or topic the file
+    did not have is NaN.
     """
-    state = _checked(run, topics.STATE)
+    measured = run.info.get("source") == IMPORT_SOURCE
+    state = _checked(run, topics.MEASUREMENT if measured else topics.STATE)
     t_ns = state.t_ns
     cols: dict[str, Any] = {"t": t_ns / 1e9}
+    nan = np.full(t_ns.size, np.nan)
 
-    def aligned(series: Series, name: str) -> np.ndarray:
+    def aligned(series: Series | None, name: str) -> np.ndarray:
         out = np.full(t_ns.size, np.nan)
+        if series is None or name not in series.names:
+            return out
         idx = np.searchsorted(t_ns, series.t_ns)
         ok = (idx < t_ns.size) & (t_ns[np.minimum(idx, t_ns.size - 1)] == series.t_ns)
         out[idx[ok]] = series[name][ok]
         return out
 
-    ref = _checked(run, topics.REFERENCE)
+    def optional(topic: str) -> Series | None:
+        return _checked(run, topic) if not measured or topic in run.series else None
+
+    ref = optional(topics.REFERENCE)
     meas = _checked(run, topics.MEASUREMENT)
-    cmd = _checked(run, topics.COMMAND)
+    cmd = optional(topics.COMMAND)
     cols["w_ref"] = aligned(ref, "w_ref")
-    cols["mL"] = state["mL"]
-    for name in ("w1", "w2", "ms", "me"):
-        cols[name] = state[name]
+    if measured:
+        cols["mL"] = aligned(optional(topics.LOAD), "mL")
+        for name in ("w1", "w2", "ms", "me"):
+            cols[name] = aligned(meas, name) if name != "ms" else nan
+    else:
+        cols["mL"] = state["mL"]
+        for name in ("w1", "w2", "ms", "me"):
+            cols[name] = state[name]
     for name in topics.MEASUREMENT_NAMES:
         cols[f"{name}_meas"] = aligned(meas, name)
     cols["me_ref"] = aligned(cmd, "me_ref")
     fb = [""] * t_ns.size
-    idx = np.searchsorted(t_ns, cmd.t_ns)
-    for j, i in enumerate(idx):
-        if i < t_ns.size and t_ns[i] == cmd.t_ns[j]:
-            fb[i] = cmd.frame_ids[j]
+    if cmd is not None:
+        idx = np.searchsorted(t_ns, cmd.t_ns)
+        for j, i in enumerate(idx):
+            if i < t_ns.size and t_ns[i] == cmd.t_ns[j]:
+                fb[i] = cmd.frame_ids[j]
     cols["feedback"] = fb
     for name in run.estimators:
         est = _checked(run, topics.estimate_topic(name))

@@ -1,4 +1,4 @@
-"""``twomass bag ...``: bag tools (export, info, record, play, repair, replay)."""
+"""``twomass bag ...``: bag tools (import, export, info, record, play, repair, replay)."""
 
 from __future__ import annotations
 
@@ -26,6 +26,22 @@ def _info(args: argparse.Namespace) -> int:
 
     info = bag_info(args.bag)
     print(json.dumps(info, indent=2) if args.json else format_info(info))
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from twomass_bags.importer import ImportSpec, import_file, parse_pairs
+
+    spec = ImportSpec(time=args.time, mapping=parse_pairs(args.map, "--map", numbers=False),
+                      scale=parse_pairs(args.scale, "--scale", numbers=True),
+                      units=args.units, w_nominal=args.w_nominal)
+    info = import_file(args.file, args.out, spec, storage=args.storage)
+    counts = ", ".join(f"{t} {c}" for t, c in info["counts"].items())
+    print(f"bag {args.out}: {info['samples']} samples at Ts = {info['Ts'] * 1e3:.6g} ms "
+          f"({info['duration_s']:.3f} s) from {args.file}: {counts}")
+    if "w2" not in info["signals"]:
+        print("no load speed w2 in the file: the bag holds w1 and me (identification keeps "
+              "what needs w2 at its prior)")
     return 0
 
 
@@ -113,6 +129,28 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
             "twomass bag record -o run4          # while a graph runs; Ctrl-C ends it",
             "twomass bag play run1 --clock", "twomass bag repair run4")
     bag = p.add_subparsers(dest="bag_command", metavar="BAGCOMMAND", required=True)
+    im = bag.add_parser("import", help="a measured run from a CSV (header row) or MATLAB "
+                        ".mat file into a run bag")
+    im.add_argument("file", metavar="FILE", help="CSV with a header row, or .mat (v7)")
+    im.add_argument("--out", required=True, metavar="BAG", help="new bag folder")
+    im.add_argument("--time", default="t", metavar="COL", help="time column in s "
+                    "(default t)")
+    im.add_argument("--map", action="append", default=[], metavar="SIG=COL[,SIG=COL]",
+                    help="columns of w1, w2, me (default: the names themselves) and "
+                    "optional me_ref, w_ref, mL")
+    im.add_argument("--scale", action="append", default=[], metavar="COL=FACTOR",
+                    help="multiply a column by FACTOR first (repeatable; torques must end "
+                    "in p.u.)")
+    im.add_argument("--units", default="pu", metavar="UNIT", help="unit of the speed "
+                    "columns: rpm, rad/s or pu (default pu)")
+    im.add_argument("--w-nominal", type=float, default=None, metavar="W", help="nominal "
+                    "speed in --units, for the per-unit conversion (rpm, rad/s)")
+    im.add_argument("-s", "--storage", choices=("mcap", "sqlite3"), default="mcap")
+    example(im, "twomass bag import run.csv --out lab1 --units rpm --w-nominal 1450",
+            "twomass bag import run.mat --out lab2 --map w1=n_mot,w2=n_load,me=m_mot "
+            "--scale m_mot=0.0125 --units rpm --w-nominal 1500")
+    im.set_defaults(func=_import)
+
     e = bag.add_parser("export", help="write one CSV row per control sample")
     e.add_argument("bag", metavar="BAG")
     e.add_argument("--csv", required=True, metavar="OUT")

@@ -19,6 +19,8 @@ __all__ = [
     "ESTIMATE_PREFIX",
     "EVENTS",
     "JOINT_STATE",
+    "LOAD",
+    "LOAD_NAMES",
     "MEASUREMENT",
     "MEASUREMENT_NAMES",
     "REFERENCE",
@@ -45,6 +47,10 @@ MEASUREMENT_NAMES: Final = ("w1", "w2", "me")
 # Published by the plant: the true state, which no estimator may subscribe to.
 STATE: Final = "/twomass/state"
 STATE_NAMES: Final = ("w1", "w2", "ms", "mSD", "me", "mL")
+# Written by ``twomass bag import`` only: a measured load torque (the simulator and the
+# graph keep mL in /twomass/state).
+LOAD: Final = "/twomass/load"
+LOAD_NAMES: Final = ("mL",)
 # Published by the controller; header.frame_id names the feedback source used.
 COMMAND: Final = "/twomass/command"
 COMMAND_NAMES: Final = ("me_ref", "w2_fb", "ms_fb")

@@ -86,9 +86,14 @@ def evaluate_run(bag: str | Path, *, names: list[str] | None = None,
         raise ConfigError(f"no estimator could be evaluated on preset {use!r} ({why})")
     out: dict[str, Any] = {}
     ref = estimates.get(REFERENCE)
+    # A measured run (bag import) has no true ms, and w2 only with a load encoder: a
+    # target without a single true value is not scored (null), rather than NaN.
+    scored = {sig: bool(np.isfinite(x).any()) for sig, x in (("w2", run.w2), ("ms", run.ms))}
     for n, (w2_hat, ms_hat) in estimates.items():
-        m: dict[str, Any] = {"w2": eq12(run.w2, w2_hat), "ms": eq12(run.ms, ms_hat),
-                             "connections": conns[n]}
+        m: dict[str, Any] = {
+            "w2": eq12(run.w2, w2_hat) if scored["w2"] else None,
+            "ms": eq12(run.ms, ms_hat) if scored["ms"] else None,
+            "connections": conns[n]}
         if ref is not None:
             m["ms_vs_kalman"] = eq12(ref[1], ms_hat)
         out[n] = m
@@ -126,8 +131,10 @@ def format_table(ev: Evaluation) -> str:
              "-" * len(head)]
     for n, m in sorted(ev.metrics["estimators"].items()):
         c = "-" if m["connections"] is None else str(m["connections"])
-        line = (f"{n:12s} {m['w2']['eq12_percent']:11.4f} {m['w2']['max_abs']:8.4f} "
-                f"{m['ms']['eq12_percent']:11.4f} {m['ms']['max_abs']:8.4f} {c:>5s}")
+        w2, ms = (("-", "-") if m[s] is None else (f"{m[s]['eq12_percent']:.4f}",
+                                                   f"{m[s]['max_abs']:.4f}")
+                  for s in ("w2", "ms"))
+        line = f"{n:12s} {w2[0]:>11s} {w2[1]:>8s} {ms[0]:>11s} {ms[1]:>8s} {c:>5s}"
         if has_ref:
             line += f" {m['ms_vs_kalman']['eq12_percent']:15.4f}"
         lines.append(line)

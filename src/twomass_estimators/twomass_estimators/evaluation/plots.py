@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +30,8 @@ def plot_evaluation(ev: Any, out: Path) -> list[Path]:
             ax[1, col].set_ylabel(f"{sig} - {sig} estimated [p.u.]")
             ax[1, col].set_xlabel("t [s]")
             m = ev.metrics["estimators"][name][sig]
-            ax[0, col].set_title(f"{name}: {sig}, eq. 12 = {m['eq12_percent']:.3f} %",
-                                 fontsize=10)
+            score = "no true value" if m is None else f"eq. 12 = {m['eq12_percent']:.3f} %"
+            ax[0, col].set_title(f"{name}: {sig}, {score}", fontsize=10)
         fig.tight_layout()
         p = out / f"{name}.png"
         fig.savefig(p, dpi=110)
@@ -40,7 +41,8 @@ def plot_evaluation(ev: Any, out: Path) -> list[Path]:
     if names:
         fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
         for col, sig in enumerate(("w2", "ms")):
-            vals = [ev.metrics["estimators"][n][sig]["eq12_percent"] for n in names]
+            vals = [(ev.metrics["estimators"][n][sig] or {"eq12_percent": math.nan})
+                    ["eq12_percent"] for n in names]
             ax[col].bar(names, vals, color="0.5")
             ax[col].set_ylabel(f"eq. 12 error of {sig} [%]")
             ax[col].tick_params(axis="x", rotation=30)

@@ -20,7 +20,7 @@ from twomass_estimators.neural.norm import TARGETS, Normalisation
 
 __all__ = ["TARGETS", "Dataset", "Normalisation", "RunArrays", "load_runs", "make_dataset"]
 
-_TOPICS = (topics.STATE, topics.MEASUREMENT, topics.REFERENCE, topics.COMMAND)
+_TOPICS = (topics.STATE, topics.MEASUREMENT, topics.REFERENCE, topics.COMMAND, topics.LOAD)
 
 
 @dataclass
