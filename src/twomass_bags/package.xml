@@ -9,6 +9,7 @@
   <exec_depend>twomass_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>

@@ -16,6 +16,7 @@ setup(
         "twomass_common",
         "numpy",
         "PyYAML",
+        "scipy",
         "rosbags",
         "mcap",
         "zstandard",

@@ -20,6 +20,7 @@ setup(
         "twomass_estimators",
         "numpy",
         "matplotlib",
+        "scipy",
         "tqdm",
     ],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_sim"]),

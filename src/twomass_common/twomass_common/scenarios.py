@@ -32,7 +32,8 @@ import numpy as np
 from twomass_common.config import load_yaml_mapping
 from twomass_common.errors import ConfigError, ScenarioError
 
-__all__ = ["BUILTIN", "MAX_SAMPLES", "Scenario", "Signal", "from_mapping", "load"]
+__all__ = ["BUILTIN", "MAX_SAMPLES", "Scenario", "Signal", "from_mapping", "ident_profile",
+           "load"]
 
 INTERPS = ("step", "linear")
 LOADS = ("active", "passive")
@@ -162,6 +163,32 @@ def _rig(level: float) -> Callable[[], Scenario]:
     return build
 
 
+def ident_profile(seed: int = 5, duration: float = 10.0, bit: float = 0.004,
+                  dither: float = 0.02) -> Scenario:
+    """Identification run: speed steps and reversals with a PRBS on the reference.
+
+    Levels over both directions, low speeds (friction) to 0.6 p.u., each held ~0.8 s;
+    on top, a pseudo-random binary sequence of +-``dither`` p.u. switching every ``bit``
+    s (seeded), which the controller's proportional part turns into a broadband torque
+    dither that reaches past the resonance. The load machine is off (mL = 0).
+    """
+    rng = np.random.default_rng(seed)
+    levels = (0.3, -0.3, 0.6, -0.6, 0.1, -0.1, 0.45, -0.45, 0.05, -0.2, 0.2, -0.05)
+    hold = duration / len(levels)
+    n_bits = int(round(duration / bit))
+    bits = np.where(rng.random(n_bits) < 0.5, -dither, dither)
+    pts: list[tuple[float, float]] = [(0.0, 0.0)]
+    for i in range(n_bits):
+        t = float(np.round(0.1 + i * bit, 6))
+        if t >= duration:
+            break
+        level = levels[min(int(t // hold), len(levels) - 1)]
+        pts.append((t, float(level + bits[i])))
+    return Scenario("ident" if seed == 5 else f"ident_{seed}", duration,
+                    Signal(tuple(pts), "step"), _steps((0.0, 0.0)), "active", seed,
+                    {"w0": 30.0, "xi": 0.7})
+
+
 BUILTIN: dict[str, Callable[[], Scenario]] = {
     "step": lambda: Scenario("step", 1.0, _steps((0.0, 0.0), (0.1, 0.1)),
                              _steps((0.0, 0.0))),
@@ -173,6 +200,7 @@ BUILTIN: dict[str, Callable[[], Scenario]] = {
         "closed_loop", 4.0,
         Signal(((0.0, 0.0), (0.1, 0.0), (0.4, 0.5), (2.0, 0.5), (2.5, -0.5)), "linear"),
         _steps((0.0, 0.0), (1.0, 0.5), (3.0, 0.0)), "active", 0, {"w0": 40.0, "xi": 0.7}),
+    "ident": ident_profile,
     "rig_02": _rig(0.2),
     "rig_04": _rig(0.4),
 }
