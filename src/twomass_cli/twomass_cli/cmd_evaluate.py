@@ -16,13 +16,24 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     names = [n.strip() for n in args.estimators.split(",") if n.strip()]
     models = {}
+    folder = None
     for item in args.model:
         name, sep, path = item.partition("=")
         if not sep:
+            if Path(item).is_dir():  # one folder for every estimator
+                folder = item
+                continue
             from twomass_common.errors import ConfigError
 
-            raise ConfigError(f"--model {item!r}: expected NAME=PATH")
+            raise ConfigError(f"--model {item!r}: expected NAME=PATH or a model folder")
         models[name.strip()] = path.strip()
+    if folder is not None:
+        if not names:
+            from twomass_common.errors import ConfigError
+
+            raise ConfigError(f"--model {folder}: a folder for every estimator needs "
+                              "--estimators NAMES (the ones that folder holds)")
+        models = {n: models.get(n, folder) for n in names}
     ev = evaluate_run(args.bag, names=names or None, preset=args.preset, models=models)
     files = write_outputs(ev, args.out, plots=not args.no_plots)
     print(format_table(ev))
@@ -115,7 +126,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "subset (default: every available estimator)")
     p.add_argument("--preset", help="model set to use (default: the run's plant preset)")
     p.add_argument("--model", action="append", default=[], metavar="NAME=PATH",
-                   help="model folder or W2FILE,MSFILE for one estimator (repeatable)")
+                   help="model folder or W2FILE,MSFILE for one estimator (repeatable), or DIR "
+                   "for every estimator of --estimators")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     example(p, "twomass evaluate --bag run2 --out eval/",
             "twomass evaluate --bag run2 --out eval2/ --estimators nn_ff_opt,kalman "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from twomass_cli.examples import example
 
@@ -22,6 +23,8 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    "recorded)")
     p.add_argument("--params", metavar="FILE", help="YAML file with plant: and controller: "
                    "sections of parameter overrides")
+    p.add_argument("--model", metavar="DIR", help="model folder of every estimator run "
+                   "(e.g. from train-all --params --out DIR); default: the preset's")
     p.add_argument("--set", dest="assignments", action="append", default=[],
                    metavar="SECTION.NAME=VALUE", help="override one parameter, e.g. "
                    "plant.eps=0.03 (repeatable)")
@@ -32,8 +35,17 @@ def config_from(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     from twomass_sim.runconfig import resolve
 
     ests = tuple(e.strip() for e in args.estimators.split(",") if e.strip())
-    return resolve(scenario=args.scenario, plant=args.plant, feedback=args.feedback,
-                   estimators=ests, params_file=args.params, assignments=args.assignments)
+    cfg = resolve(scenario=args.scenario, plant=args.plant, feedback=args.feedback,
+                  estimators=ests, params_file=args.params, assignments=args.assignments)
+    if getattr(args, "model", None):
+        import dataclasses
+
+        from twomass_common.errors import ConfigError
+
+        if not os.path.isdir(args.model):
+            raise ConfigError(f"--model {args.model!r}: expected a model folder")
+        cfg = dataclasses.replace(cfg, models={e: args.model for e in cfg.estimators})
+    return cfg
 
 
 def _run(args: argparse.Namespace) -> int:

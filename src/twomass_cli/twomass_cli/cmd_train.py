@@ -97,6 +97,18 @@ def _train_all(args: argparse.Namespace) -> int:
     from twomass_sim.trainall import train_all
 
     _threads(args.threads)
+    if args.params or args.out:
+        from twomass_common.errors import ConfigError
+        from twomass_sim.trainplant import train_for_plant
+
+        if not (args.params and args.out):
+            raise ConfigError("train-all --params FILE needs --out DIR (and --out needs "
+                              "--params): the model set of that plant goes into DIR")
+        names = tuple(n.strip() for n in args.only.split(",") if n.strip()) or None
+        files = train_for_plant(args.params, args.out, restarts=args.restarts, names=names)
+        print(f"{args.out}: {len(files)} model files for the plant of {args.params}; use "
+              f"them with --model {args.out}")
+        return 0
     presets = [p.strip() for p in args.presets.split(",") if p.strip()]
     train_all(presets, work=Path(args.work), models=Path(args.models) if args.models else None,
               restarts=args.restarts)
@@ -159,7 +171,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "models folder of the package)")
     a.add_argument("--restarts", type=int, help="random restarts per network (default 6)")
     a.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
+    a.add_argument("--params", metavar="PLANT.yaml", help="train for this plant (e.g. from "
+                   "twomass identify) instead of the presets; needs --out")
+    a.add_argument("--out", metavar="DIR", help="with --params: folder for the model set "
+                   "(networks and observer files; use it with --model DIR)")
+    a.add_argument("--only", default="", metavar="NAMES", help="with --params: only these "
+                   "estimators (e.g. nn_ff,kalman)")
     example(a, "twomass train-all --models my_models/   # about 3 minutes; then "
             "--model nn_ff=my_models/rig",
-            "twomass train-all --presets clean --restarts 2 --models quick_models/")
+            "twomass train-all --presets clean --restarts 2 --models quick_models/",
+            "twomass train-all --params lab1_plant.yaml --out lab1_models/  # then "
+            "--model lab1_models")
     a.set_defaults(func=_train_all)

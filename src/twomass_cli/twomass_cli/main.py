@@ -30,6 +30,7 @@ COMMANDS = (
     "twomass_cli.cmd_view",
     "twomass_cli.cmd_report",
     "twomass_cli.cmd_estimator",
+    "twomass_cli.cmd_identify",
 )
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from twomass_common.config import load_yaml_mapping, override
@@ -38,6 +39,10 @@ def _options(name: str, model: str | None, options: Mapping[str, Any]) -> dict[s
     """Options from a YAML file given as ``model`` (a mapping of fields), then ``options``."""
     out: dict[str, Any] = {}
     if model is not None:
+        # A model folder (train-all --params --out DIR) holds one file per observer.
+        folder = Path(model)
+        if folder.is_dir():
+            model = str(folder / f"{name}.yaml")
         out.update(load_yaml_mapping(model, f"{name} parameter file"))
     out.update(options)
     return out

@@ -37,7 +37,8 @@ class IdentData:
 
     def part(self, a: int, b: int) -> IdentData:
         """Samples a..b-1."""
-        cut = (lambda x: None if x is None else x[a:b])
+        def cut(x: np.ndarray | None) -> np.ndarray | None:
+            return None if x is None else x[a:b]
         return IdentData(self.path, self.Ts, self.w1[a:b], self.me[a:b], cut(self.w2),
                          cut(self.me_ref), self.mL[a:b], self.has_mL)
 
@@ -55,7 +56,7 @@ def load(bag: str | Path) -> IdentData:
     if t.size < 2:
         raise BagError(f"bag '{bag}': {t.size} samples; expected a record of at least "
                        f"{MIN_SECONDS:g} s")
-    Ts = float(np.median(np.diff(t)))
+    Ts = float(np.round(np.median(np.diff(t)), 12))  # stamps are whole nanoseconds
     w1, me = _column(cols, "w1_meas"), _column(cols, "me_meas")
     if w1 is None or me is None:
         raise BagError(f"bag '{bag}': identification needs the measured w1 and me at every "

@@ -121,9 +121,9 @@ def output_error(d: IdentData, start: PlantParams, prior: PlantParams, *,
                  mSD_0: float = 0.0, max_nfev: int = 40) -> Estimate:
     """Refine ``start`` by output error on record ``d``; prior fills what is not estimated."""
     names = FULL if d.w2 is not None else MOTOR_ONLY
-    q0 = [getattr(start, n) if not n.startswith("mf_") else
-          getattr(start, "mf1_" + n[3:]) + getattr(start, "mf2_" + n[3:]) for n in names]
-    q0 = np.array([*q0, mSD_0])
+    first = [getattr(start, n) if not n.startswith("mf_") else
+             getattr(start, "mf1_" + n[3:]) + getattr(start, "mf2_" + n[3:]) for n in names]
+    q0 = np.array([*first, mSD_0])
     lo = np.array([LOWER[n] for n in names] + [-np.inf])
     hi = np.full(q0.size, np.inf)
     q0 = np.clip(q0, lo, hi)
@@ -159,5 +159,5 @@ def output_error(d: IdentData, start: PlantParams, prior: PlantParams, *,
                 "mf1_c": "split of the friction between the sides (no w2): the sum is "
                          "estimated, split as the prior",
                 "mf2_c": "as mf1_c", "mf1_v": "as mf1_c", "mf2_v": "as mf1_c"}
-    p = dataclasses.replace(prior, **values)
+    p = dataclasses.replace(prior, **values)  # type: ignore[arg-type]
     return Estimate(p, values, ci, kept, float(sol.x[-1]), float(sol.cost), int(sol.nfev))

@@ -23,7 +23,7 @@ def measured_response(u: np.ndarray, y: np.ndarray, Ts: float, seg_s: float = 1.
 
 
 def model_response(p: PlantParams, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """me -> w1 and me -> w2 of the linear plant (eqs. 1-3, viscous friction), as encoders see them."""
+    """me -> w1 and me -> w2 of the linear plant (eqs. 1-3, viscous friction), as measured."""
     s = 2j * np.pi * np.where(f > 0, f, 1e-9)
     k = 1.0 / (p.Tc * s)
     a11 = p.T1 * s + p.mf1_v + k

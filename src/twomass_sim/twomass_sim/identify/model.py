@@ -24,8 +24,9 @@ SUBSTEPS = 3
 
 def with_values(base: PlantParams, values: dict[str, float]) -> PlantParams:
     """``base`` with ``values`` replaced; ideal sensors, no torque loop, no limit."""
-    return dataclasses.replace(base, **values, ppr=0, me_noise=0.0, Tm=0.0,
-                               me_max=float("inf"), substeps=SUBSTEPS)
+    fixed = {"ppr": 0, "me_noise": 0.0, "Tm": 0.0, "me_max": float("inf"),
+             "substeps": SUBSTEPS}
+    return dataclasses.replace(base, **{**values, **fixed})  # type: ignore[arg-type]
 
 
 def simulate(p: PlantParams, me: np.ndarray, mL: np.ndarray, w1_0: float, w2_0: float,

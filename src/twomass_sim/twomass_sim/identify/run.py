@@ -49,7 +49,8 @@ class Identification:
 
     def to_json(self) -> dict[str, Any]:
         """The ``--json`` document."""
-        fin = (lambda v: None if not math.isfinite(v) else v)
+        def fin(v: float) -> float | None:
+            return None if not math.isfinite(v) else v
         return {"parameters": {k: {"value": self.values[k], "ci95": fin(self.ci95.get(
                     k, math.nan))} for k in REPORTED if k in self.values},
                 "kept": self.kept, "fit_percent": {k: fin(v) for k, v in self.fits.items()},
@@ -94,7 +95,7 @@ def identify(d: IdentData, prior: PlantParams, *, validate: IdentData | None = N
     if train.w2 is not None:
         g = equation_error(train, prior.w_stick)
         m0 = g.pop("mSD_0")
-        start = dataclasses.replace(prior, **{k: max(v, fit.LOWER.get(k, 0.0))
+        start = dataclasses.replace(prior, **{k: max(v, fit.LOWER.get(k, 0.0))  # type: ignore[arg-type]
                                               for k, v in g.items()})
     else:
         start, m0 = _motor_side_start(train, prior), 0.0
