@@ -24,7 +24,10 @@ def _write_yaml(path: Path, plant: dict[str, float], header: str) -> None:
 
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(header + yaml.safe_dump({"plant": plant}, sort_keys=False))
+        # The controller's design (eqs. 5-8) takes the identified constants too.
+        design = {k: plant[k] for k in ("T1", "T2", "Tc")}
+        tmp.write_text(header + yaml.safe_dump({"plant": plant, "controller": design},
+                                               sort_keys=False))
         os.replace(tmp, path)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
@@ -35,11 +38,15 @@ def _table(res: Any) -> str:
     lines = [f"{'parameter':10s} {'value':>12s} {'95 % interval':>14s}  unit"]
     for k, v in res.values.items():
         ci = res.ci95.get(k)
-        lines.append(f"{k:10s} {v:12.6g} {'+-' + format(ci, '.2g') if ci is not None else '':>14s}"
-                     f"  {UNITS.get(k, '')}")
+        text = "+-" + format(ci, ".2g") if ci is not None else "(see below)"
+        lines.append(f"{k:10s} {v:12.6g} {text:>14s}  {UNITS.get(k, '')}")
+    for k in ("mf_c", "mf_v"):
+        if k in res.ci95:
+            lines.append(f"{k:10s} {'(sum)':>12s} {'+-' + format(res.ci95[k], '.2g'):>14s}  "
+                         "p.u., both sides together")
     for k, why in res.kept.items():
-        if k not in res.values:
-            lines.append(f"{k:10s} {'kept':>12s} {'(prior)':>14s}  {why}")
+        state = "split" if k in res.values else "kept"
+        lines.append(f"{k:10s} {state:>12s} {'(prior)':>14s}  {why}")
     lines.append(f"resonance      {res.resonance_hz:8.3f} Hz ({res.resonance_hz * 6.283185:.2f}"
                  f" 1/s), anti-resonance {res.antiresonance_hz:.3f} Hz "
                  f"({res.antiresonance_hz * 6.283185:.2f} 1/s); measured response peaks "

@@ -29,6 +29,11 @@ __all__ = ["FULL", "MOTOR_ONLY", "Estimate", "fit_percent", "output_error", "sim
            "torque_input"]
 
 FULL = ("T1", "T2", "Tc", "eps", "mf1_c", "mf1_v", "mf2_c", "mf2_v")
+VISCOUS_SUM = ("T1", "T2", "Tc", "eps", "mf1_c", "mf_v", "mf2_c")  # mf_v: both sides
+# The load's share of viscous friction shows only as a twist of the shaft that grows
+# with speed; below this many quanta of the measured twist over the record's speed
+# range, the split is left to the prior (a stiff shaft hides it).
+MIN_VISCOUS_TWIST_QUANTA = 20.0
 MOTOR_ONLY = ("T1", "T2", "Tc", "mf_c", "mf_v")  # mf_c, mf_v: both sides together
 LOWER = {"T1": 1e-4, "T2": 1e-4, "Tc": 1e-6, "eps": 0.0, "mf1_c": 0.0, "mf1_v": 0.0,
          "mf2_c": 0.0, "mf2_v": 0.0, "mf_c": 0.0, "mf_v": 0.0}
@@ -62,12 +67,12 @@ def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
 
 def _values(names: tuple[str, ...], q: np.ndarray, prior: PlantParams) -> dict[str, float]:
     v = dict(zip(names, (float(x) for x in q), strict=False))
-    if "mf_c" in v:  # split the sum as the prior splits it
-        for kind in ("c", "v"):
+    for kind in ("c", "v"):  # a sum of both sides: split as the prior splits it
+        if f"mf_{kind}" in v:
             tot = getattr(prior, f"mf1_{kind}") + getattr(prior, f"mf2_{kind}")
             share = getattr(prior, f"mf1_{kind}") / tot if tot > 0 else 0.5
-            s = v.pop(f"mf_{kind}")
-            v[f"mf1_{kind}"], v[f"mf2_{kind}"] = s * share, s * (1 - share)
+            total = v.pop(f"mf_{kind}")
+            v[f"mf1_{kind}"], v[f"mf2_{kind}"] = total * share, total * (1 - share)
     return v
 
 
@@ -117,10 +122,21 @@ def _residual_fn(p: PlantParams, d: IdentData):  # type: ignore[no-untyped-def]
     return r
 
 
+def viscous_split_visible(d: IdentData, start: PlantParams) -> bool:
+    """Whether the load's viscous friction twists the shaft by enough encoder quanta."""
+    assert d.w2 is not None
+    steps = np.diff(np.unique(np.round(d.w1, 12)))
+    quantum = float(steps[steps > 0].min()) * d.Ts if steps.size else 0.0
+    twist = start.Tc * (start.mf1_v + start.mf2_v) * float(np.ptp(d.w2))
+    return quantum <= 0 or twist >= MIN_VISCOUS_TWIST_QUANTA * quantum
+
+
 def output_error(d: IdentData, start: PlantParams, prior: PlantParams, *,
                  mSD_0: float = 0.0, max_nfev: int = 40) -> Estimate:
     """Refine ``start`` by output error on record ``d``; prior fills what is not estimated."""
-    names = FULL if d.w2 is not None else MOTOR_ONLY
+    names = MOTOR_ONLY
+    if d.w2 is not None:
+        names = FULL if viscous_split_visible(d, start) else VISCOUS_SUM
     first = [getattr(start, n) if not n.startswith("mf_") else
              getattr(start, "mf1_" + n[3:]) + getattr(start, "mf2_" + n[3:]) for n in names]
     q0 = np.array([*first, mSD_0])
@@ -151,9 +167,13 @@ def output_error(d: IdentData, start: PlantParams, prior: PlantParams, *,
     except np.linalg.LinAlgError:
         half = np.full(q0.size, np.nan)
     values = _values(names, sol.x[:-1], prior)
-    ci = _values(names, half[:-1], prior) if d.w2 is not None else {
+    ci = _values(names, half[:-1], prior) if names == FULL else {
         n: float(h) for n, h in zip(names, half[:-1], strict=False)}
     kept: dict[str, str] = {}
+    if names == VISCOUS_SUM:
+        kept = {"mf1_v": "split of the viscous friction between the sides: the shaft is too "
+                         "stiff for its twist to show it; the sum mf_v is estimated, split as "
+                         "the prior", "mf2_v": "as mf1_v"}
     if d.w2 is None:
         kept = {"eps": "the backlash shows on the load side only (no w2)",
                 "mf1_c": "split of the friction between the sides (no w2): the sum is "
