@@ -134,7 +134,7 @@ def viscous_split_visible(d: IdentData, start: PlantParams) -> bool:
 def output_error(d: IdentData, start: PlantParams, prior: PlantParams, *,
                  mSD_0: float = 0.0, max_nfev: int = 40) -> Estimate:
     """Refine ``start`` by output error on record ``d``; prior fills what is not estimated."""
-    names = MOTOR_ONLY
+    names: tuple[str, ...] = MOTOR_ONLY
     if d.w2 is not None:
         names = FULL if viscous_split_visible(d, start) else VISCOUS_SUM
     first = [getattr(start, n) if not n.startswith("mf_") else
