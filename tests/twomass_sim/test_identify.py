@@ -75,7 +75,7 @@ def test_motor_side_only(records: tuple[dict[str, np.ndarray], dict[str, np.ndar
 def test_short_or_unexcited_record_is_refused() -> None:
     """A record too short, or one without torque excitation, names what is missing."""
     rec = {k: np.zeros(3000) for k in ("w1", "w2", "me", "me_ref", "mL")}
-    with pytest.raises(BagError, match="no torque excitation.*no speed changes"):
+    with pytest.raises(BagError, match=r"no torque excitation.*no speed changes"):
         identify(as_data(rec, "flat"), preset("rig"))
     short = {k: v[:800] for k, v in rec.items()}
     with pytest.raises(BagError, match="expected at least 2 s"):
