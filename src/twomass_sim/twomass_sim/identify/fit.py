@@ -29,7 +29,6 @@ __all__ = ["FULL", "MOTOR_ONLY", "Estimate", "fit_percent", "output_error", "sim
            "torque_input"]
 
 FULL = ("T1", "T2", "Tc", "eps", "mf1_c", "mf1_v", "mf2_c", "mf2_v")
-VISCOUS_SUM = ("T1", "T2", "Tc", "eps", "mf1_c", "mf_v", "mf2_c")  # mf_v: both sides
 # The load's share of viscous friction shows only as a twist of the shaft that grows
 # with speed; below this many quanta of the measured twist over the record's speed
 # range, the split is left to the prior (a stiff shaft hides it).
@@ -134,9 +133,7 @@ def viscous_split_visible(d: IdentData, start: PlantParams) -> bool:
 def output_error(d: IdentData, start: PlantParams, prior: PlantParams, *,
                  mSD_0: float = 0.0, max_nfev: int = 40) -> Estimate:
     """Refine ``start`` by output error on record ``d``; prior fills what is not estimated."""
-    names: tuple[str, ...] = MOTOR_ONLY
-    if d.w2 is not None:
-        names = FULL if viscous_split_visible(d, start) else VISCOUS_SUM
+    names = FULL if d.w2 is not None else MOTOR_ONLY
     first = [getattr(start, n) if not n.startswith("mf_") else
              getattr(start, "mf1_" + n[3:]) + getattr(start, "mf2_" + n[3:]) for n in names]
     q0 = np.array([*first, mSD_0])
@@ -170,7 +167,13 @@ def output_error(d: IdentData, start: PlantParams, prior: PlantParams, *,
     ci = _values(names, half[:-1], prior) if names == FULL else {
         n: float(h) for n, h in zip(names, half[:-1], strict=False)}
     kept: dict[str, str] = {}
-    if names == VISCOUS_SUM:
+    fitted = dataclasses.replace(start, **values)  # type: ignore[arg-type]
+    if names == FULL and not viscous_split_visible(d, fitted):
+        # The outputs hardly depend on the split here (that is why it cannot be seen), so
+        # the estimated sum is kept and split as the prior splits it.
+        total = values["mf1_v"] + values["mf2_v"]
+        values.update(_values(("mf_v",), np.array([total]), prior))
+        ci["mf_v"] = math.hypot(ci.pop("mf1_v"), ci.pop("mf2_v"))
         kept = {"mf1_v": "split of the viscous friction between the sides: the shaft is too "
                          "stiff for its twist to show it; the sum mf_v is estimated, split as "
                          "the prior", "mf2_v": "as mf1_v"}
