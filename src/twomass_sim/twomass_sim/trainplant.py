@@ -9,10 +9,9 @@ constants. Every file goes into DIR, so ``--model DIR`` gives any estimator its 
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
-
-import yaml
 
 from twomass_common.config import load_yaml_mapping
 from twomass_common.errors import ConfigError
@@ -65,8 +64,9 @@ def train_for_plant(params_file: str | Path, out: str | Path, *,
     for name in OBSERVERS:
         if names is None or name in names:
             path = d / f"{name}.yaml"
+            # JSON is YAML too: the observers read these files as their YAML settings.
             path.write_text(f"# model of {name} for the plant of {params}\n"
-                            + yaml.safe_dump(obs, sort_keys=False))
+                            + json.dumps(obs, indent=1) + "\n")
             written.append(path)
     chosen = [r for r in recipes(PRESET) if names is None or r.name in names]
     if not chosen:
