@@ -60,3 +60,13 @@ def test_unknown_name() -> None:
     """An unknown name lists the built-ins."""
     with pytest.raises(ScenarioError, match=r"unknown scenario 'x'.*closed_loop"):
         scenarios.load("x")
+
+
+def test_ident_profile_excites_both_directions() -> None:
+    """``ident``: 10 s, no load, levels both ways, a PRBS on the reference every 4 ms."""
+    s = scenarios.load("ident")
+    w_ref, mLa, mLp = s.samples(1e-3)
+    assert s.duration == 10.0 and not mLa.any() and not mLp.any()
+    assert w_ref.max() > 0.6 and w_ref.min() < -0.6
+    assert np.count_nonzero(np.diff(w_ref)) > 1000  # the dither switches often
+    assert scenarios.from_mapping(s.to_dict(), "ident") == s
