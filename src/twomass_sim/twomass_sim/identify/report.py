@@ -22,15 +22,14 @@ def plot_bode(fr: dict[str, Any], out: Path) -> Path:
     for name, colour in (("w1", "C0"), ("w2", "C1")):
         if fr.get(f"meas_{name}") is None:
             continue
-        Hm, Hs = fr[f"meas_{name}"][sel], fr[f"model_{name}"][sel]
+        Hm, Hs = fr[f"meas_{name}"][sel], fr[f"model_{name}"]
         ax[0].loglog(f[sel], np.abs(Hm), ".", color=colour, ms=3,
                      label=f"me -> {name} measured")
-        ax[0].loglog(f[sel], np.abs(Hs), "-", color=colour, lw=1.2,
+        ax[0].loglog(fr["f_model"], np.abs(Hs), "-", color=colour, lw=1.2,
                      label=f"me -> {name} model")
-        ax[1].semilogx(f[sel], np.degrees(np.unwrap(np.angle(Hm))), ".", color=colour,
-                       ms=3)
-        ax[1].semilogx(f[sel], np.degrees(np.unwrap(np.angle(Hs))), "-", color=colour,
-                       lw=1.2)
+        # Wrapped to (-180, 180]: measured and model phases then never differ by 360.
+        ax[1].semilogx(f[sel], np.degrees(np.angle(Hm)), ".", color=colour, ms=3)
+        ax[1].semilogx(fr["f_model"], np.degrees(np.angle(Hs)), "-", color=colour, lw=1.2)
     for key, style in (("f_res", "--"), ("f_anti", ":")):
         for a in ax:
             a.axvline(fr[key], color="0.4", ls=style, lw=0.8)
