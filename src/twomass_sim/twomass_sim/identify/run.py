@@ -124,7 +124,8 @@ def identify(d: IdentData, prior: PlantParams, *, validate: IdentData | None = N
     seg = min(4.0, d.n * d.Ts / 2.5)  # s per Welch segment: resolution against averaging
     f, H1, _ = freq.measured_response(d.me, d.w1, d.Ts, seg)
     H2 = freq.measured_response(d.me, d.w2, d.Ts, seg)[1] if d.w2 is not None else None
-    f_model = np.logspace(np.log10(max(f[1], 0.1)), np.log10(0.5 / d.Ts), 800)
+    f_max = min(5.0 * plant.resonance / (2 * math.pi), 0.5 / d.Ts)
+    f_model = np.logspace(np.log10(max(f[1], 0.1)), np.log10(f_max), 800)
     M1, M2 = freq.model_response(plant, f_model)
     f_res = plant.resonance / (2 * math.pi)
     f_anti = plant.antiresonance / (2 * math.pi)
@@ -132,7 +133,7 @@ def identify(d: IdentData, prior: PlantParams, *, validate: IdentData | None = N
     fa, fr = freq.peaks(f, H1, band)
     frf = {"f": f, "f_model": f_model, "meas_w1": H1, "model_w1": M1, "meas_w2": H2,
            "model_w2": M2 if H2 is not None else None, "f_res": f_res, "f_anti": f_anti,
-           "f_max": min(5.0 * f_res, 0.5 / d.Ts)}
+           "f_max": f_max}
     return Identification(plant, values, ci, kept, fits, where, f_res, f_anti,
                           {"resonance": fr, "antiresonance": fa},
                           time.perf_counter() - t0, frf, np.arange(val.n) * val.Ts, meas, sim)
