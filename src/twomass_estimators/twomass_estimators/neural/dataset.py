@@ -110,6 +110,10 @@ def make_dataset(runs: Sequence[RunArrays], design: InputDesign, target: str, *,
     if target not in TARGETS:
         raise ConfigError(f"target {target!r}: expected one of {', '.join(TARGETS)}")
     X, y = _rows(runs, design, target)
+    if not len(y):
+        raise BagError(f"no true value of {target} in {', '.join(r.path for r in runs)} "
+                       "(a measured run has no shaft torque ms, and w2 only with a load "
+                       "encoder); expected a run that holds the target")
     if val_runs:
         Xv, yv = _rows(val_runs, design, target)
         train = np.concatenate([np.ones(len(y), bool), np.zeros(len(yv), bool)])
