@@ -61,3 +61,15 @@ def test_bad_input_is_one_line_exit_2(tmp_path: Path,
         assert code == 2, err
         assert err.count("\n") == 1 and text in err
         assert not (tmp_path / "b").exists()
+
+
+def test_train_where_the_target_exists(imported: Path, tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """``train`` takes w2 from the load encoder; ms, which no file holds, is refused."""
+    common = ["train", "--bag", str(imported), "--val-bag", str(imported), "--arch",
+              "linear", "--epochs", "5"]
+    assert main([*common, "--target", "w2", "--out", str(tmp_path / "w2.json")]) == 0
+    capsys.readouterr()
+    assert main([*common, "--target", "ms", "--out", str(tmp_path / "ms.json")]) == 2
+    err = capsys.readouterr().err
+    assert "no true value of ms" in err and err.count("\n") == 1
