@@ -21,6 +21,8 @@ __all__ = [
     "EVENTS",
     "JOINT_STATE",
     "LAUNCH_HOSTS",
+    "LOAD",
+    "LOAD_NAMES",
     "MEASUREMENT",
     "MEASUREMENT_NAMES",
     "RECORDED",
@@ -49,6 +51,10 @@ MEASUREMENT_NAMES: Final = ("w1", "w2", "me")
 # Published by the plant: the true state, which no estimator may subscribe to.
 STATE: Final = "/twomass/state"
 STATE_NAMES: Final = ("w1", "w2", "ms", "mSD", "me", "mL")
+# Written by ``twomass bag import`` only: a measured load torque (the simulator and the
+# graph keep mL in /twomass/state).
+LOAD: Final = "/twomass/load"
+LOAD_NAMES: Final = ("mL",)
 # Published by the controller; header.frame_id names the feedback source used.
 COMMAND: Final = "/twomass/command"
 COMMAND_NAMES: Final = ("me_ref", "w2_fb", "ms_fb")
