@@ -47,3 +47,17 @@ def test_too_short_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "expected at least 2 s" in err
     assert not (tmp_path / "p.yaml").exists()
+
+
+def test_an_existing_plant_file_is_refused_before_the_work(
+        ident_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--out of an existing file: one line, exit 2, the file unchanged; --force replaces."""
+    out = tmp_path / "plant.yaml"
+    out.write_text("mine\n")
+    capsys.readouterr()
+    code = main(["identify", "--bag", str(ident_bag), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "already exists" in err
+    assert out.read_text() == "mine\n"
+    assert main(["identify", "--bag", str(ident_bag), "--out", str(out), "--force"]) == 0
+    assert "plant" in yaml.safe_load(out.read_text())

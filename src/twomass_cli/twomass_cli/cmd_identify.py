@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -16,22 +15,12 @@ UNITS = {"T1": "s", "T2": "s", "Tc": "s", "Tm": "s", "eps": "p.u.", "mf1_c": "p.
          "mf2_c": "p.u.", "mf1_v": "p.u.", "mf2_v": "p.u."}
 
 
-def _write_yaml(path: Path, plant: dict[str, float], header: str) -> None:
-    """Write the plant section next to ``path`` and rename it into place."""
+def _plant_yaml(plant: dict[str, float], header: str) -> str:
+    """The plant section, and the controller's design (eqs. 5-8) from the same constants."""
     import yaml
 
-    from twomass_common.errors import ConfigError
-
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        # The controller's design (eqs. 5-8) takes the identified constants too.
-        design = {k: plant[k] for k in ("T1", "T2", "Tc")}
-        tmp.write_text(header + yaml.safe_dump({"plant": plant, "controller": design},
-                                               sort_keys=False))
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ConfigError(f"output file '{path}': cannot write ({exc.strerror})") from None
+    design = {k: plant[k] for k in ("T1", "T2", "Tc")}
+    return header + yaml.safe_dump({"plant": plant, "controller": design}, sort_keys=False)
 
 
 def _table(res: Any) -> str:
@@ -60,17 +49,13 @@ def _table(res: Any) -> str:
 def _identify(args: argparse.Namespace) -> int:
     from twomass_common.config import load_yaml_mapping, override
     from twomass_common.errors import ConfigError
+    from twomass_common.files import check_output, write_text
     from twomass_plant.params import preset
     from twomass_sim.identify import data
     from twomass_sim.identify.report import plot_bode, plot_fit
     from twomass_sim.identify.run import identify
 
-    out = Path(args.out)
-    if out.is_dir():
-        raise ConfigError(f"output file '{out}' is a folder (expected a YAML file name)")
-    if not out.absolute().parent.is_dir():
-        raise ConfigError(f"output file '{out}': folder '{out.absolute().parent}' does not "
-                          "exist")
+    out = check_output(args.out, "output file", force=args.force)  # before the work
     prior = preset(args.plant)
     if args.prior:
         prior = override(prior, load_yaml_mapping(args.prior, "prior file").get("plant", {}),
@@ -80,7 +65,7 @@ def _identify(args: argparse.Namespace) -> int:
     res = identify(rec, prior, validate=val)
     header = (f"# identified by twomass identify from {args.bag}; fit on {res.validation}: "
               + ", ".join(f"{k} {v:.2f} %" for k, v in res.fits.items()) + "\n")
-    _write_yaml(out, res.plant_section(), header)
+    write_text(out, _plant_yaml(res.plant_section(), header), "output file", force=args.force)
     files = [str(out)]
     if args.report:
         d = Path(args.report)
@@ -107,7 +92,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--bag", required=True, metavar="BAG", help="record (bag import, or a "
                    "simulated or recorded run); the ident scenario excites what is needed")
     p.add_argument("--out", required=True, metavar="PLANT.yaml", help="plant: section to "
-                   "write (read by --params)")
+                   "write (read by --params); a new file unless --force")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--validate", metavar="BAG2", help="record to check the fit on (default: "
                    "the last 30 %% of --bag, held out)")
     p.add_argument("--report", metavar="DIR", help="draw bode.png (measured vs model) and "

@@ -11,7 +11,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from twomass_common.files import write_with
+
 __all__ = ["plot_bode", "plot_fit"]
+
+
+def _save(fig: Any, p: Path) -> Path:
+    """Write a figure by the output rules (atomic; a report folder's own files replaced)."""
+    try:
+        write_with(p, lambda fh: fig.savefig(fh, format="png", dpi=110), "figure", force=True)
+    finally:
+        plt.close(fig)
+    return p
 
 
 def plot_bode(fr: dict[str, Any], out: Path) -> Path:
@@ -40,10 +51,7 @@ def plot_bode(fr: dict[str, Any], out: Path) -> Path:
     ax[0].set_title(f"frequency response: resonance {fr['f_res']:.2f} Hz (--), "
                     f"anti-resonance {fr['f_anti']:.2f} Hz (:)", fontsize=10)
     fig.tight_layout()
-    p = out / "bode.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(fig, out / "bode.png")
 
 
 def plot_fit(t: np.ndarray, meas: dict[str, np.ndarray], sim: dict[str, np.ndarray],
@@ -60,7 +68,4 @@ def plot_fit(t: np.ndarray, meas: dict[str, np.ndarray], sim: dict[str, np.ndarr
     ax[-1, 0].set_xlabel("t [s]")
     ax[0, 0].set_title(title, fontsize=10)
     fig.tight_layout()
-    p = out / "fit.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(fig, out / "fit.png")
