@@ -3,6 +3,7 @@ stopped recorder waited for in lockstep."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -163,3 +164,24 @@ def test_a_stopped_recorder_is_waited_for_in_lockstep(launch_graph: Any,
     for tp in (topics.MEASUREMENT, topics.STATE, topics.COMMAND, topics.REFERENCE):
         t = run.topic(tp).t_ns
         assert t.size == 4000 and (np.diff(t) == 1_000_000).all(), (tp, t.size)
+
+
+def test_samples_a_stopped_recorder_missed_in_real_time_are_counted(
+        launch_graph: Any, tmp_path: Path) -> None:
+    """SIGSTOP of the recorder for 2 s in real time (time does not wait): the samples it
+    never received are counted per topic from what the nodes report publishing, written
+    into the bag's metadata, shown by `bag info`, and the launch fails naming them."""
+    bag = tmp_path / "rt_stopped.bag"
+    g: GraphProcess = launch_graph("--scenario", "closed_loop", "--plant", "clean",
+                                   "--mode", "realtime", "--record", str(bag))
+    rec = g.pid_of("/recorder")
+    time.sleep(0.5)
+    os.kill(rec, signal.SIGSTOP)
+    time.sleep(2.0)
+    os.kill(rec, signal.SIGCONT)
+    assert g.wait(180.0) != 0
+    last = g.output.strip().splitlines()[-1]
+    assert "missed" in last and "samples the graph published" in last, last
+    info = json.loads(run_cli("bag", "info", str(bag), "--json", check=True).stdout)
+    assert info["missed"] and all(n > 0 for n in info["missed"].values()), info["missed"]
+    assert set(info["missed"]) <= {t["name"] for t in info["topics"]}

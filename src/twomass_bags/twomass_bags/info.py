@@ -8,6 +8,7 @@ says what ``twomass bag repair`` would recover.
 from __future__ import annotations
 
 import datetime as dt
+import json
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,11 @@ from twomass_bags.bagio import open_reader
 from twomass_bags.health import inspect
 from twomass_common.errors import BagError
 
-__all__ = ["bag_info", "format_info"]
+__all__ = ["MISSED_KEY", "bag_info", "format_info", "missed_samples"]
+
+
+# custom_data key of metadata.yaml: {topic: samples missed} as JSON (the recorder's).
+MISSED_KEY = "twomass.missed"
 
 
 def _iso(t_ns: int) -> str:
@@ -61,12 +66,25 @@ def bag_info(path: str | Path) -> dict[str, Any]:
             "end": _iso(end),
             "size_bytes": sum(f.stat().st_size for f in p.iterdir() if f.is_file()),
             "topics": topics,
+            # Real time: samples the graph published that the recorder never received.
+            "missed": missed_samples(p),
         }
     except Exception as exc:
         raise BagError(f"bag '{p}' is unreadable: {exc}") from None
     finally:
         reader.close()
     return info
+
+
+def missed_samples(path: Path) -> dict[str, int]:
+    """The recorder's count of samples it missed per topic (``MISSED_KEY`` in custom_data)."""
+    try:
+        meta = yaml.safe_load((path / "metadata.yaml").read_text())
+        custom = meta["rosbag2_bagfile_information"].get("custom_data") or {}
+        got = json.loads(custom.get(MISSED_KEY, "{}"))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, yaml.YAMLError):
+        return {}
+    return {str(k): int(v) for k, v in got.items()} if isinstance(got, dict) else {}
 
 
 def _chunk_compressed(path: Path) -> bool:
@@ -103,4 +121,8 @@ def format_info(info: dict[str, Any]) -> str:
         lines.append(f"  {t['name']:<{width}}  {t['type']:<28}  {t['count']:>9}")
     if not info["topics"]:
         lines.append("  (none)")
+    if info.get("missed"):
+        lines.append("Missed:       " + ", ".join(f"{t} {n}" for t, n in sorted(
+            info["missed"].items())) + " (samples the graph published that the recorder "
+            "never received)")
     return "\n".join(lines)

@@ -197,6 +197,10 @@ class BagRecorder:
 
     # -- end --------------------------------------------------------------------------
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A key/value pair for ``custom_data`` of the bag's metadata.yaml (set before close)."""
+        self._writer.set_custom_data(key, value)
+
     def close(self) -> dict[str, int]:
         """Finish the bag (index, metadata.yaml); returns the message count per topic."""
         if self._closed:

@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import (
@@ -31,12 +32,14 @@ from rclpy.executors import Executor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.validate_full_topic_name import validate_full_topic_name
 from rclpy.validate_topic_name import validate_topic_name
 from rosbags.interfaces import Qos
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from twomass_bags.info import MISSED_KEY
 from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
 from twomass_common import topics
 from twomass_common.errors import BagError, ConfigError, TwomassError
@@ -44,6 +47,7 @@ from twomass_common.files import os_reason
 from twomass_nodes.executor import run_nodes, spin_until
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import CLOCK_QOS
+from twomass_nodes.sample_node import PUBLISHED
 from twomass_nodes.simtime import drop_clock_subscription
 from twomass_nodes.wire import clock_bytes, stamp_ns
 
@@ -123,6 +127,7 @@ class RecorderNode(Node):
             "run ends the recording with an error (empty: any run)"))
         self.failure = ""
         self._stopping = False
+        self.published: dict[str, int] = {}  # real time: samples published, per topic
         if not output:
             raise BagError("recorder: parameter 'output' is empty (expected a new bag folder)")
         self.wanted = [self._full_topic_name(t) for t in wanted if t]
@@ -173,6 +178,12 @@ class RecorderNode(Node):
         The error comes last, after the counts: the launcher quotes the last lines.
         """
         error = failure
+        missed = self.missed()
+        if missed:
+            self.bag.set_custom_data(MISSED_KEY, json.dumps(missed, sort_keys=True))
+            error = error or (f"recorder: missed {sum(missed.values())} samples the graph "
+                              "published (" + ", ".join(f"{t} {n}" for t, n in missed.items())
+                              + "); 'twomass bag info' lists them")
         try:
             self.bag.close()
         except TwomassError as exc:
@@ -268,6 +279,12 @@ class RecorderNode(Node):
                     progress.publish(clock_bytes(stamp_ns(raw)))
             on_message = on_measurement
 
+        if topic == topics.DIAGNOSTICS and not self._sim_time:
+            def on_diagnostics(raw: bytes) -> None:
+                write(topic, now(raw), raw)
+                self._note_published(raw)
+            on_message = on_diagnostics
+
         if topic == topics.RUN_INFO and self.run_id:
             def on_run_info(raw: bytes) -> None:
                 other = _run_id_of(raw)
@@ -283,6 +300,24 @@ class RecorderNode(Node):
         self._subs[topic] = self.create_subscription(
             cls, topic, on_message, _subscription_qos(pubs), raw=True)
         print(f"recording {topic} ({msgtype})", flush=True)
+
+    def _note_published(self, raw: bytes) -> None:
+        """Real time: the sample counts the nodes report publishing (``published TOPIC``)."""
+        try:
+            msg = deserialize_message(raw, DiagnosticArray)
+        except Exception:  # a foreign node's malformed message: not ours to judge
+            return
+        for st in msg.status:
+            for kv in st.values:
+                if kv.key.startswith(PUBLISHED) and kv.value.isdigit():
+                    t = kv.key[len(PUBLISHED):]
+                    self.published[t] = max(self.published.get(t, 0), int(kv.value))
+
+    def missed(self) -> dict[str, int]:
+        """Samples published on a recorded topic that never reached the bag, per topic."""
+        counts = self.bag.counts
+        return {t: n - counts.get(t, 0) for t, n in sorted(self.published.items())
+                if t in self._subs and n > counts.get(t, 0)}
 
 
 def _run_id_of(raw: bytes) -> str:

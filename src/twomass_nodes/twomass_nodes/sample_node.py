@@ -14,7 +14,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import ClockType
@@ -102,6 +102,29 @@ def summary_values(s: PeriodSummary, Ts: float) -> list[KeyValue]:
         ("period_mean_us", f"{s.period_mean * 1e6:.2f}"))]
 
 
+# Diagnostics key prefix of a sample topic's published count (real time).
+PUBLISHED = "published "
+
+
+class CountedPublisher:
+    """A sample publisher that counts its messages (real time; see ``sample_publisher``)."""
+
+    __slots__ = ("_publish", "count", "pub", "topic")
+
+    def __init__(self, pub: Publisher, topic: str) -> None:
+        """Wrap ``pub`` of ``topic``."""
+        self.pub, self.topic, self.count = pub, topic, 0
+        self._publish = pub.publish
+
+    def publish(self, msg: Any) -> None:
+        """Publish ``msg`` and count it."""
+        self._publish(msg)
+        self.count += 1
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.pub, name)
+
+
 class SampleNode(Node):
     """A node of the graph; subclasses wire topics and implement ``on_tick``/``poll``."""
 
@@ -118,6 +141,7 @@ class SampleNode(Node):
         self.Ts = 0.001
         self.Ts_ns = 1_000_000
         self.monitor: PeriodMonitor | None = None
+        self._counted: list[CountedPublisher] = []  # real time: the sample publishers
         self._rt_t0: float | None = None
         self._rt_k = 0
         self.skipped = 0  # periods the current real-time step came too late for
@@ -156,8 +180,17 @@ class SampleNode(Node):
                 Time(nanoseconds=t_ns, clock_type=ClockType.ROS_TIME))
 
     def sample_publisher(self, topic: str) -> Publisher:
-        """Publisher of a sample topic (JointState, published as raw bytes)."""
-        return self.create_publisher(JointState, topic, SAMPLE_QOS)
+        """Publisher of a sample topic (JointState, published as raw bytes).
+
+        In real time it counts what it publishes: the node's diagnostics report the count
+        (``published TOPIC``), so the recorder can tell samples it never received.
+        """
+        pub = self.create_publisher(JointState, topic, SAMPLE_QOS)
+        if not self.realtime:
+            return pub
+        counted = CountedPublisher(pub, topic)
+        self._counted.append(counted)
+        return cast(Publisher, counted)
 
     def raw_subscription(self, topic: str, callback: Callable[[bytes], None],
                          msg_type: Any = JointState, *, history: bool = True) -> Subscription:
@@ -221,7 +254,8 @@ class SampleNode(Node):
         status = DiagnosticStatus(
             level=level, name=self.get_fully_qualified_name(), hardware_id="twomass",
             message=f"p99 jitter {s.jitter_p99 * 1e6:.0f} us, {s.missed} missed of "
-            f"{s.ticks + s.missed} deadlines", values=summary_values(s, self.Ts))
+            f"{s.ticks + s.missed} deadlines", values=summary_values(s, self.Ts) + [
+                KeyValue(key=PUBLISHED + c.topic, value=str(c.count)) for c in self._counted])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diag.publish(msg)
@@ -290,5 +324,8 @@ def spin_together(nodes: Sequence[SampleNode], executor: Executor) -> int:
         executor.spin_once(timeout_sec=timeout)
         for n in nodes:
             n.poll()
+    for n in nodes:
+        if n.realtime:
+            n.publish_diagnostics()  # the final counts, also after a SIGINT
     codes = [n.exit_code for n in nodes if n.exit_code is not None]
     return next((c for c in codes if c != 0), 0)
