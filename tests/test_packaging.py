@@ -40,6 +40,8 @@ THIRD_PARTY: dict[str, tuple[str, str | None]] = {
     "matplotlib": ("python3-matplotlib", "matplotlib"),
     "tqdm": ("python3-tqdm", "tqdm"),
     "torch": ("python3-torch", "torch"),
+    "distributed": ("python3-distributed", "distributed"),
+    "dask": ("python3-dask", "dask"),
     "filterpy": ("python3-filterpy-pip", "filterpy"),
     "rosbags": ("python3-rosbags-pip", "rosbags"),
     "mcap": ("python3-mcap-pip", "mcap"),

@@ -21,6 +21,7 @@ setup(
         "numpy",
         "matplotlib",
         "tqdm",
+        "distributed",
     ],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_sim"]),
                 ("share/twomass_sim", ["package.xml"])],

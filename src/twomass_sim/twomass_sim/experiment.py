@@ -38,8 +38,9 @@ from twomass_sim.runconfig import FEEDBACK_BUILTIN, RunConfig, resolve
 
 __all__ = ["FIGURES", "METRIC_KEYS", "ROBUST_ESTIMATORS", "ROBUST_FACTORS", "ROBUST_KEYS",
            "ROBUST_PARAMS", "SOURCES", "STABLE_SPEED_ERROR", "STABLE_TORSION_STD",
-           "STABLE_WINDOW_S", "Figure", "PlannedRun", "Point", "check_out", "metrics_of",
-           "plan", "point_metrics", "robustness_plan", "run_offline", "stable",
+           "STABLE_WINDOW_S", "Figure", "PlannedRun", "Point", "check_out", "measured_run",
+           "metrics_of", "plan", "point_metrics", "point_of", "robustness_plan",
+           "run_offline", "stable",
            "write_metrics", "write_plots", "write_robustness_metrics",
            "write_robustness_plots", "write_robustness_table", "write_table"]
 
@@ -161,6 +162,17 @@ def run_offline(run: PlannedRun) -> str:
     summary = simulate.run(run.cfg)
     simulate.write_run(run.bag, run.cfg, summary.result)
     return summary.result.error
+
+
+def measured_run(run: PlannedRun) -> tuple[str, dict[str, float | None] | None,
+                                           dict[str, Any] | None]:
+    """One offline run as one task: why it stopped ("" if not), its metrics and sample
+    table (None where it wrote no bag)."""
+    why = run_offline(run)
+    if not run.bag.exists():
+        return why, None, None
+    m, table = metrics_of(run)
+    return why, m, table
 
 
 def _finite(x: float) -> float | None:
@@ -385,20 +397,29 @@ def robustness_plan(out: str | Path, *, params: Sequence[str] = ("plant.T2",),
         for f in factors:
             value = _point_value(param, getattr(nominal, name), f, plant)
             key = f"{param}={f:g}"
-            assign = [f"{param}={value!r}"]
-            ol_cfg = _shortened(resolve(scenario=OPEN_LOOP_SCENARIO, plant=plant,
-                                        feedback="true", estimators=tuple(estimators),
-                                        assignments=assign), duration)
-            ol = PlannedRun(f"{key}/open_loop", OPEN_LOOP_SCENARIO, "true", ol_cfg,
-                            root / key / "open_loop")
-            closed = tuple(
-                PlannedRun(f"{key}/{est}", CLOSED_LOOP_SCENARIO, est,
-                           _shortened(resolve(scenario=CLOSED_LOOP_SCENARIO, plant=plant,
-                                              feedback=est, assignments=assign), duration),
-                           root / key / est)
-                for est in estimators)
-            points.append(Point(key, param, f, value, ol, closed))
+            points.append(point_of(key, [f"{param}={value!r}"], root / key, plant=plant,
+                                   estimators=estimators, duration=duration, param=param,
+                                   factor=f, value=value))
     return points
+
+
+def point_of(key: str, assignments: Sequence[str], folder: Path, *, plant: str,
+             estimators: Sequence[str], duration: float | None, param: str = "",
+             factor: float = 1.0, value: float = math.nan) -> Point:
+    """The runs of one changed plant (``--set`` lines ``assignments`` on preset ``plant``),
+    their bags under ``folder``: open loop with every estimator, closed loop with each."""
+    assign = list(assignments)
+    ol_cfg = _shortened(resolve(scenario=OPEN_LOOP_SCENARIO, plant=plant, feedback="true",
+                                estimators=tuple(estimators), assignments=assign), duration)
+    ol = PlannedRun(f"{key}/open_loop", OPEN_LOOP_SCENARIO, "true", ol_cfg,
+                    folder / "open_loop")
+    closed = tuple(
+        PlannedRun(f"{key}/{est}", CLOSED_LOOP_SCENARIO, est,
+                   _shortened(resolve(scenario=CLOSED_LOOP_SCENARIO, plant=plant,
+                                      feedback=est, assignments=assign), duration),
+                   folder / est)
+        for est in estimators)
+    return Point(key, param, factor, value, ol, closed)
 
 
 def stable(run: PlannedRun, table: dict[str, Any]) -> bool:
