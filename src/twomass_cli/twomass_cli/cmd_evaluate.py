@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
+from twomass_cli.clusteropts import add_cluster_options, engine_of
 from twomass_cli.examples import example
 
 __all__ = ["register"]
@@ -47,14 +47,14 @@ def _study(args: argparse.Namespace) -> int:
     import math
 
     import torch
-    from tqdm import tqdm
 
     from twomass_common.config import override
     from twomass_estimators.evaluation.plots import plot_study
-    from twomass_estimators.evaluation.study import format_study, run_study
+    from twomass_estimators.evaluation.study import format_study, study_cell, study_configs
     from twomass_estimators.neural.dataset import load_runs
     from twomass_estimators.neural.lm import LMConfig
     from twomass_estimators.neural.train import TrainConfig
+    from twomass_sim.cluster import Task
 
     torch.set_num_threads(max(1, args.threads))
     windows = _ints(args.windows, "--windows")
@@ -71,19 +71,13 @@ def _study(args: argparse.Namespace) -> int:
     lm = override(LMConfig(), {"restarts": args.restarts, "epochs": args.epochs}, "study")
     runs = load_runs(args.bag)
     tests = load_runs(args.test_bag) if args.test_bag else []
-    total = len(windows) * len(hiddens) * len(archs) * len(targets)
-    bar = tqdm(total=total, desc="study", file=sys.stderr, leave=False)
-
-    def progress(row: dict) -> None:  # type: ignore[type-arg]
-        bar.set_postfix(target=row["target"], arch=row["arch"], window=row["window"],
-                        hidden=row["hidden"], err=f"{row['eq12_percent']:.3f}%")
-        bar.update(1)
-
-    try:
-        rows = run_study(runs, tests, windows=windows, hiddens=hiddens, archs=archs,
-                         targets=targets, base=base, lm=lm, progress=progress)
-    finally:
-        bar.close()
+    cells = study_configs(windows=windows, hiddens=hiddens, archs=archs, targets=targets,
+                          base=base, lm=lm)
+    # One cell is one task; the engine's bar counts them.
+    with engine_of(args) as engine:
+        rows = engine.run([Task(f"{c.target} {c.arch} window {c.window} hidden {c.hidden}",
+                                study_cell, (runs, tests, c, args.threads)) for c in cells],
+                          "study")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     # A cell whose training diverged has no error to report: null, so the file stays
@@ -141,6 +135,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     s.add_argument("--restarts", type=int, default=2, help="restarts per cell (default 2)")
     s.add_argument("--epochs", type=int, default=200, help="LM epochs (default 200)")
     s.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    add_cluster_options(s)
     example(s, "twomass study --bag training_clean --test-bag testing_clean --out study/",
             "twomass study --bag training_rig --test-bag testing_rig --form laguerre "
             "--pole 0.85 --windows 2,4,6,8 --hidden 2,4,6")

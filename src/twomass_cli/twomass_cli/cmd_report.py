@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from twomass_cli.clusteropts import add_cluster_options, engine_of
 from twomass_cli.examples import example
 
 __all__ = ["register"]
@@ -18,7 +19,9 @@ def _run(args: argparse.Namespace) -> int:
 
     # One thread: as fast as two on a shared 2-core machine, and the same results.
     torch.set_num_threads(max(1, args.threads))
-    _, failed = make_report(args.out, quick=args.quick)
+    with engine_of(args) as engine:
+        _, failed = make_report(args.out, quick=args.quick, engine=engine,
+                                threads=args.threads)
     for line in failed:
         print(f"twomass: error: {line}", file=sys.stderr)
     return 1 if failed else 0
@@ -38,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--quick", action="store_true",
                    help="one restart per network, fewer and shorter closed-loop runs")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
+    add_cluster_options(p)
     example(p, "twomass report --quick --out report-quick/  # about 2 minutes: 1 restart",
             "twomass report --out report/                # the whole report (10-20 minutes)",
             "xdg-open report/report.html                 # one self-contained page",

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from twomass_cli.clusteropts import add_cluster_options, engine_of
 from twomass_cli.examples import example
 from twomass_estimators.neural.progress import prune_one, train_one
 
@@ -98,8 +99,10 @@ def _train_all(args: argparse.Namespace) -> int:
 
     _threads(args.threads)
     presets = [p.strip() for p in args.presets.split(",") if p.strip()]
-    train_all(presets, work=Path(args.work), models=Path(args.models) if args.models else None,
-              restarts=args.restarts)
+    with engine_of(args) as engine:
+        train_all(presets, work=Path(args.work),
+                  models=Path(args.models) if args.models else None,
+                  restarts=args.restarts, engine=engine, threads=args.threads)
     return 0
 
 
@@ -158,7 +161,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     a.add_argument("--models", help="where to write the model sets (default: the shipped "
                    "models folder of the package)")
     a.add_argument("--restarts", type=int, help="random restarts per network (default 6)")
-    a.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
+    a.add_argument("--threads", type=int, default=1, help="torch threads per network "
+                   "(default: 1)")
+    add_cluster_options(a)
     example(a, "twomass train-all --models my_models/   # about 3 minutes; then "
             "--model nn_ff=my_models/rig",
             "twomass train-all --presets clean --restarts 2 --models quick_models/")

@@ -23,7 +23,6 @@ import importlib.metadata
 import json
 import platform
 import re
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ from typing import Any
 
 from twomass_common.errors import ConfigError
 from twomass_common.scenarios import BUILTIN
+from twomass_sim.cluster import Engine, Task
 
 __all__ = ["PAPER_EQ12", "Report", "ReportSettings", "make_report", "package_versions",
            "render_html", "render_markdown", "settings_for"]
@@ -193,12 +193,6 @@ def _f(x: float | None, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
-def _bar(total: int, desc: str) -> Any:
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, file=sys.stderr, leave=False, dynamic_ncols=True)
-
-
 def _models_of(models: Path, preset: str) -> dict[str, str]:
     """The ``--model NAME=FOLDER`` map of the model set this report trained for ``preset``."""
     from twomass_estimators.neural.shipped import recipes
@@ -206,15 +200,19 @@ def _models_of(models: Path, preset: str) -> dict[str, str]:
     return {r.name: str(models / preset) for r in recipes(preset)}
 
 
-def _train(out: Path, s: ReportSettings) -> None:
+def _train(out: Path, s: ReportSettings, engine: Engine, threads: int) -> None:
     from twomass_sim.trainall import train_all
 
-    train_all(list(s.presets), work=out / "bags", models=out / "models", restarts=s.restarts)
+    train_all(list(s.presets), work=out / "bags", models=out / "models", restarts=s.restarts,
+              engine=engine, threads=threads)
 
 
-def _evaluate(out: Path, preset: str) -> Any:
+def _evaluate(out: Path, preset: str, threads: int = 1) -> Any:
     from twomass_estimators import registry
     from twomass_estimators.evaluation.evaluate import evaluate_run, write_outputs
+    from twomass_estimators.neural.threads import set_threads
+
+    set_threads(threads)
 
     # A fixed set, not every registered plug-in: the report compares what the paper has.
     names = [n for n in EVAL_ORDER if n in registry.available()]
@@ -224,7 +222,8 @@ def _evaluate(out: Path, preset: str) -> Any:
     return ev
 
 
-def _experiment(out: Path, figure: str, s: ReportSettings, say: Callable[[str], None]
+def _experiment(out: Path, figure: str, s: ReportSettings, say: Callable[[str], None],
+                engine: Engine
                 ) -> tuple[list[Any], dict[str, dict[str, float | None]], list[Path], list[str]]:
     """One closed-loop experiment with the report's models; its runs, metrics and plots."""
     from twomass_sim import experiment as ex
@@ -237,17 +236,12 @@ def _experiment(out: Path, figure: str, s: ReportSettings, say: Callable[[str], 
     metrics: dict[str, dict[str, float | None]] = {}
     tables = {}
     failed = []
-    bar = _bar(len(runs), f"{figure} runs")
-    try:
-        for r in runs:
-            why = ex.run_offline(r)
-            if why:
-                failed.append(f"{figure} run {r.key} stopped early: {why}")
-            if r.bag.exists():
-                metrics[r.key], tables[r.key] = ex.metrics_of(r)
-            bar.update(1)
-    finally:
-        bar.close()
+    done = engine.run([Task(r.key, ex.measured_run, (r,)) for r in runs], f"{figure} runs")
+    for r, (why, run_m, table) in zip(runs, done, strict=True):
+        if why:
+            failed.append(f"{figure} run {r.key} stopped early: {why}")
+        if run_m is not None:
+            metrics[r.key], tables[r.key] = run_m, table
     ex.write_metrics(d, metrics)
     ex.write_table(d, figure, metrics, plant=s.plant, graph=None)
     plots = ex.write_plots(d, figure, runs, tables)
@@ -361,8 +355,12 @@ def _settings_section(rep: Report, s: ReportSettings, timings: dict[str, float])
 
 
 def make_report(out: str | Path, *, quick: bool = False,
-                say: Callable[[str], None] | None = None) -> tuple[Path, list[str]]:
+                say: Callable[[str], None] | None = None, engine: Engine | None = None,
+                threads: int = 1) -> tuple[Path, list[str]]:
     """Run every step into folder ``out`` and write report.md and report.html there.
+
+    Each network, evaluation and closed-loop run is one task of ``engine`` (default: in
+    this process); the workers must see ``out`` (a shared folder on a cluster).
 
     Returns the HTML page and one line per closed-loop run that stopped early (the
     report shows those runs up to where they stopped, and names them).
@@ -378,6 +376,7 @@ def make_report(out: str | Path, *, quick: bool = False,
         raise ConfigError(f"--out {d}: cannot create the folder ({exc.strerror}); choose a "
                           "writable folder") from None
     s = settings_for(quick)
+    engine = engine or Engine()
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
 
@@ -388,25 +387,19 @@ def make_report(out: str | Path, *, quick: bool = False,
     echo(f"1/3 simulate the training and testing runs, train FF, CF and linear, prune FF "
          f"({', '.join(s.presets)})")
     t = time.perf_counter()
-    _train(d, s)
+    _train(d, s, engine, threads)
     step("simulate, train, prune", t)
     echo("2/3 evaluate every estimator on the testing runs (eq. 12)")
     t = time.perf_counter()
-    evs = {}
-    bar = _bar(len(s.presets), "evaluate")
-    try:
-        for p in s.presets:
-            evs[p] = _evaluate(d, p)
-            bar.update(1)
-    finally:
-        bar.close()
+    evs = dict(zip(s.presets, engine.run([Task(f"evaluate {p}", _evaluate, (d, p, threads))
+                                          for p in s.presets], "evaluate"), strict=True))
     step("evaluate", t)
     echo(f"3/3 closed-loop experiments {', '.join(s.figures)}")
     results = {}
     failed: list[str] = []
     for figure in s.figures:
         t = time.perf_counter()
-        _, metrics, plots, bad = _experiment(d, figure, s, echo)
+        _, metrics, plots, bad = _experiment(d, figure, s, echo, engine)
         results[figure] = (metrics, plots)
         failed += bad
         step(f"experiment {figure}", t)

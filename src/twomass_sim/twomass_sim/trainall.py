@@ -14,8 +14,8 @@ scenario with T2 halved and doubled.
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
+from typing import Any
 
 from twomass_common.errors import ConfigError
 from twomass_estimators.evaluation.metrics import eq12
@@ -34,10 +34,13 @@ from twomass_estimators.neural.shipped import (
     robust_plants,
     robust_recipes,
 )
+from twomass_estimators.neural.threads import set_threads
 from twomass_sim import simulate
+from twomass_sim.cluster import Engine, Task
 from twomass_sim.runconfig import resolve
 
-__all__ = ["robust_assignments", "simulate_bag", "train_all", "train_robust"]
+__all__ = ["make_network", "make_robust_network", "prune_network", "robust_assignments",
+           "simulate_bag", "train_all", "train_robust"]
 
 
 def simulate_bag(scenario: str, preset: str, out: Path,
@@ -52,42 +55,73 @@ def simulate_bag(scenario: str, preset: str, out: Path,
     return out
 
 
-def _test_metrics(model: NeuralModel, test_bag: Path) -> dict[str, float]:
-    run = load_runs([test_bag])[0]
-    X = model.design.features(run.w1, run.me)
-    return eq12(run.target(model.target), model.predict(X))
+def _test_metrics(model: NeuralModel, test_run: Any) -> dict[str, float]:
+    X = model.design.features(test_run.w1, test_run.me)
+    return eq12(test_run.target(model.target), model.predict(X))
+
+
+def make_network(preset: str, name: str, cfg: Any, runs: Any, test_run: Any,
+                 threads: int, quiet: bool) -> NeuralModel:
+    """One network of a preset's set as one task: trained, with its test metrics."""
+    set_threads(threads)
+    model = train_one(runs, cfg, quiet=quiet)
+    return _finish(model, preset, name, test_run)
+
+
+def prune_network(preset: str, name: str, model: NeuralModel, runs: Any, test_run: Any,
+                  threads: int, quiet: bool) -> NeuralModel:
+    """One pruned network as one task: pruned from ``model``, with its test metrics."""
+    set_threads(threads)
+    return _finish(prune_one(model, runs, PruneConfig(), echo=not quiet), preset, name,
+                   test_run)
+
+
+def _finish(model: NeuralModel, preset: str, name: str, test_run: Any) -> NeuralModel:
+    model.training["preset"] = preset
+    model.training["name"] = name
+    model.metrics["test"] = {**_test_metrics(model, test_run),
+                             "bag": "testing scenario, same preset"}
+    return model
 
 
 def train_all(presets: list[str], *, work: Path, models: Path | None = None,
-              restarts: int | None = None) -> None:
-    """Make the model set of every preset in ``presets`` into ``models/<preset>/``."""
+              restarts: int | None = None, engine: Engine | None = None,
+              threads: int = 1) -> None:
+    """Make the model set of every preset in ``presets`` into ``models/<preset>/``.
+
+    Each network is one task of ``engine`` (default: in this process); the networks
+    pruned from another are tasks of a second round.
+    """
     for p in presets:
         if p not in (*PRESETS, ROBUST):
             raise ConfigError(f"preset {p!r}: expected one of {', '.join(PRESETS)}, "
                               f"{ROBUST}")
     root = models or MODELS_DIR
+    engine = engine or Engine()
+    quiet = not engine.in_process
     for preset in presets:
         if preset == ROBUST:
-            train_robust(work=work, models=root, restarts=restarts)
+            train_robust(work=work, models=root, restarts=restarts, engine=engine,
+                         threads=threads)
             continue
         train_bag = simulate_bag("training", preset, work / f"training_{preset}")
         test_bag = simulate_bag("testing", preset, work / f"testing_{preset}")
         runs = load_runs([train_bag])
+        test_run = load_runs([test_bag])[0]
         made: dict[tuple[str, str], NeuralModel] = {}
-        for recipe in recipes(preset):
-            for target in ("w2", "ms"):
-                cfg = recipe.config(target, restarts)
-                if recipe.prune_from:
-                    print(f"{preset} {recipe.name} {target}: pruning "
-                          f"{recipe.prune_from}", file=sys.stderr)
-                    model = prune_one(made[(recipe.prune_from, target)], runs,
-                                      PruneConfig(), echo=True)
-                else:
-                    model = train_one(runs, cfg)
-                model.training["preset"] = preset
-                model.training["name"] = recipe.name
-                model.metrics["test"] = {**_test_metrics(model, test_bag),
-                                         "bag": "testing scenario, same preset"}
+        todo = [(r, t) for r in recipes(preset) for t in ("w2", "ms")]
+        for rnd in (False, True):  # trained first, then those pruned from them
+            mine = [(r, t) for r, t in todo if bool(r.prune_from) == rnd]
+            tasks = [Task(f"{preset} {r.name} {t}", prune_network,
+                          (preset, r.name, made[(r.prune_from, t)], runs, test_run, threads,
+                           quiet))
+                     if rnd else
+                     Task(f"{preset} {r.name} {t}", make_network,
+                          (preset, r.name, r.config(t, restarts), runs, test_run, threads,
+                           quiet))
+                     for r, t in mine]
+            for (recipe, target), model in zip(mine, engine.run(tasks, f"train {preset}"),
+                                               strict=True):
                 made[(recipe.name, target)] = model
                 path = root / preset / f"{recipe.name}_{target}.json"
                 modelfile.save(model, path)
@@ -109,7 +143,8 @@ def robust_assignments(factors: dict[str, float], seed: int) -> list[str]:
 def train_robust(*, work: Path, models: Path | None = None, restarts: int | None = None,
                  runs: int = ROBUST_RUNS, seed: int = ROBUST_SEED,
                  names: tuple[str, ...] | None = None,
-                 targets: tuple[str, ...] = ("w2", "ms")) -> None:
+                 targets: tuple[str, ...] = ("w2", "ms"), engine: Engine | None = None,
+                 threads: int = 1) -> None:
     """Make the ``rig_robust`` set from ``runs`` training runs on randomised rig plants.
 
     ``names`` and ``targets`` make only some of its files (several processes can then
@@ -128,28 +163,40 @@ def train_robust(*, work: Path, models: Path | None = None, restarts: int | None
         tests[f] = simulate_bag("testing", "rig", work / f"testing_{ROBUST}_{f}",
                                 robust_assignments({"T2": float(f)}, seed=0))
     data = load_runs(bags)
-    for recipe in robust_recipes():
-        if names is not None and recipe.name not in names:
-            continue
-        for target in targets:
-            cfg = recipe.config(target, restarts)
-            model = train_one(data, cfg)
-            model.training["preset"] = "rig"
-            model.training["name"] = recipe.name
-            model.training["set"] = ROBUST
-            model.training["randomised_plants"] = {
-                "ranges": "factors of the rig preset's nominal values; T2 and Tc "
-                          "log-uniform, the others uniform, T2 stratified",
-                "seed": seed, "runs": plants}
-            model.metrics["test"] = {**_test_metrics(model, tests["1"]),
-                                     "bag": "testing scenario, nominal rig"}
-            for f in ("0.5", "2"):
-                model.metrics[f"test_T2x{f}"] = {**_test_metrics(model, tests[f]),
-                                                 "bag": f"testing scenario, rig, T2 x{f}"}
-            path = root / ROBUST / f"{recipe.name}_{target}.json"
-            modelfile.save(model, path)
-            t = [model.metrics[k]["eq12_percent"] for k in ("test_T2x0.5", "test",
-                                                            "test_T2x2")]
-            print(f"{ROBUST} {recipe.name} {target}: {model.connections} connections, "
-                  f"testing eq. 12 at T2 x0.5 / x1 / x2: {t[0]:.4f} / {t[1]:.4f} / "
-                  f"{t[2]:.4f} % -> {path}", flush=True)
+    test_runs = {k: load_runs([b])[0] for k, b in tests.items()}
+    engine = engine or Engine()
+    mine = [(r, t) for r in robust_recipes() if names is None or r.name in names
+            for t in targets]
+    tasks = [Task(f"{ROBUST} {r.name} {t}", make_robust_network,
+                  (r.name, r.config(t, restarts), data, test_runs, plants, seed, threads,
+                   not engine.in_process)) for r, t in mine]
+    for (recipe, target), model in zip(mine, engine.run(tasks, f"train {ROBUST}"),
+                                       strict=True):
+        path = root / ROBUST / f"{recipe.name}_{target}.json"
+        modelfile.save(model, path)
+        t = [model.metrics[k]["eq12_percent"] for k in ("test_T2x0.5", "test",
+                                                        "test_T2x2")]
+        print(f"{ROBUST} {recipe.name} {target}: {model.connections} connections, "
+              f"testing eq. 12 at T2 x0.5 / x1 / x2: {t[0]:.4f} / {t[1]:.4f} / "
+              f"{t[2]:.4f} % -> {path}", flush=True)
+
+
+def make_robust_network(name: str, cfg: Any, data: Any, test_runs: dict[str, Any],
+                        plants: Any, seed: int, threads: int, quiet: bool) -> NeuralModel:
+    """One network of the ``rig_robust`` set as one task: trained on every randomised
+    plant, tested on the nominal rig and with T2 halved and doubled."""
+    set_threads(threads)
+    model = train_one(data, cfg, quiet=quiet)
+    model.training["preset"] = "rig"
+    model.training["name"] = name
+    model.training["set"] = ROBUST
+    model.training["randomised_plants"] = {
+        "ranges": "factors of the rig preset's nominal values; T2 and Tc "
+                  "log-uniform, the others uniform, T2 stratified",
+        "seed": seed, "runs": plants}
+    model.metrics["test"] = {**_test_metrics(model, test_runs["1"]),
+                             "bag": "testing scenario, nominal rig"}
+    for f in ("0.5", "2"):
+        model.metrics[f"test_T2x{f}"] = {**_test_metrics(model, test_runs[f]),
+                                         "bag": f"testing scenario, rig, T2 x{f}"}
+    return model

@@ -15,9 +15,47 @@ from typing import Any
 from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural.dataset import RunArrays
 from twomass_estimators.neural.lm import LMConfig
+from twomass_estimators.neural.threads import set_threads
 from twomass_estimators.neural.train import TrainConfig, train
 
-__all__ = ["format_study", "run_study"]
+__all__ = ["format_study", "run_study", "study_cell", "study_configs"]
+
+
+def study_configs(*, windows: Sequence[int], hiddens: Sequence[int], archs: Sequence[str],
+                  targets: Sequence[str], base: TrainConfig, lm: LMConfig
+                  ) -> list[TrainConfig]:
+    """The cells of a study, one training configuration per (target, arch, window, hidden)."""
+    return [dataclasses.replace(base, arch=arch, target=target, window=window, hidden=hidden,
+                                lm=lm)
+            for target, arch, window, hidden in itertools.product(targets, archs, windows,
+                                                                  hiddens)]
+
+
+def study_cell(runs: Sequence[RunArrays], test_runs: Sequence[RunArrays], cfg: TrainConfig,
+               threads: int | None = None) -> dict[str, Any]:
+    """One cell (one task of a study): eq. 12, max error, weights, seconds.
+
+    ``threads`` sets torch's threads first, so that the cell's result does not depend on
+    the process it runs in.
+    """
+    if threads is not None:
+        set_threads(threads)
+    model = train(runs, cfg)
+    if test_runs:
+        ys, yh = [], []
+        for r in test_runs:
+            ys.append(r.target(cfg.target))
+            yh.append(model.predict(model.design.features(r.w1, r.me)))
+        import numpy as np
+
+        score = eq12(np.concatenate(ys), np.concatenate(yh))
+    else:
+        score = model.metrics["val"]
+    return {"target": cfg.target, "arch": cfg.arch, "window": cfg.window,
+            "hidden": cfg.hidden, "inputs": model.design.label(),
+            "connections": model.connections, "eq12_percent": score["eq12_percent"],
+            "max_abs": score["max_abs"], "scored_on": "test" if test_runs else "validation",
+            "seconds": model.training.get("seconds")}
 
 
 def run_study(runs: Sequence[RunArrays], test_runs: Sequence[RunArrays], *,
@@ -27,25 +65,9 @@ def run_study(runs: Sequence[RunArrays], test_runs: Sequence[RunArrays], *,
               ) -> list[dict[str, Any]]:
     """One row per (target, arch, window, hidden): eq. 12, max error, weights, seconds."""
     rows = []
-    for target, arch, window, hidden in itertools.product(targets, archs, windows, hiddens):
-        cfg = dataclasses.replace(base, arch=arch, target=target, window=window,
-                                  hidden=hidden, lm=lm)
-        model = train(runs, cfg)
-        if test_runs:
-            ys, yh = [], []
-            for r in test_runs:
-                ys.append(r.target(target))
-                yh.append(model.predict(model.design.features(r.w1, r.me)))
-            import numpy as np
-
-            score = eq12(np.concatenate(ys), np.concatenate(yh))
-        else:
-            score = model.metrics["val"]
-        row = {"target": target, "arch": arch, "window": window, "hidden": hidden,
-               "inputs": model.design.label(), "connections": model.connections,
-               "eq12_percent": score["eq12_percent"], "max_abs": score["max_abs"],
-               "scored_on": "test" if test_runs else "validation",
-               "seconds": model.training.get("seconds")}
+    for cfg in study_configs(windows=windows, hiddens=hiddens, archs=archs, targets=targets,
+                             base=base, lm=lm):
+        row = study_cell(runs, test_runs, cfg)
         rows.append(row)
         if progress is not None:
             progress(row)
