@@ -43,7 +43,8 @@ def _montecarlo(root: Path, plants: int, workers: int) -> float:
 
 def _train_all(root: Path, workers: int, restarts: int | None) -> float:
     extra = [] if restarts is None else ["--restarts", str(restarts)]
-    return _timed("train-all", "--presets", "rig", "--work", str(root / f"work{workers}"),
+    # One --work folder: the model files record their training bags' paths.
+    return _timed("train-all", "--presets", "rig", "--work", str(root / "work"),
                   "--models", str(root / f"models{workers}"), "--workers", str(workers),
                   *extra)
 

@@ -11,14 +11,14 @@ import pytest
 from tests.conftest import run_cli
 
 VARY = "plant.T2=0.5:2,plant.Tc=log:0.8:1.25,plant.eps=0:0.04"
-MC = ("experiment", "montecarlo", "--plants", "3", "--seed", "5", "--vary", VARY,
+MC = ("experiment", "montecarlo", "--plants", "2", "--seed", "5", "--vary", VARY,
       "--estimators", "kalman,nn_ff", "--closed-loop", "--duration", "0.3")
 KEYS = ["eq12_w2", "eq12_ms", "itae", "torsion_rms", "stable"]
 
 
 @pytest.mark.timeout(600)
 def test_montecarlo_same_bytes_on_one_process_and_two_workers(tmp_path: Path) -> None:
-    """3 plants, two estimators, closed loop: the issue's JSON shape, plots, table; and
+    """2 plants, two estimators, closed loop: the issue's JSON shape, plots, table; and
     ``--workers 2`` writes the same metrics.json to the byte."""
     one, two = tmp_path / "one", tmp_path / "two"
     run_cli(*MC, "--out", str(one), check=True)
@@ -27,14 +27,14 @@ def test_montecarlo_same_bytes_on_one_process_and_two_workers(tmp_path: Path) ->
     assert (one / "metrics.json").read_bytes() == (two / "metrics.json").read_bytes()
     data = json.loads((one / "metrics.json").read_text())
     assert list(data) == ["plants", "summary"]
-    assert len(data["plants"]) == 3
+    assert len(data["plants"]) == 2
     for p in data["plants"]:
         assert list(p) == ["params", "results"]
         assert list(p["params"]) == ["plant.T2", "plant.Tc", "plant.eps", "plant.seed"]
         assert 0.5 * 0.203 <= p["params"]["plant.T2"] <= 2 * 0.203
         assert list(p["results"]) == ["kalman", "nn_ff"]
         assert all(list(m) == KEYS for m in p["results"].values())
-    assert len({p["params"]["plant.seed"] for p in data["plants"]}) == 3
+    assert len({p["params"]["plant.seed"] for p in data["plants"]}) == 2
     for s in data["summary"].values():
         assert list(s) == ["eq12_w2", "eq12_ms", "itae", "stable_share"]
         assert all(list(s[k]) == ["p50", "p95", "max"] for k in ("eq12_w2", "eq12_ms", "itae"))

@@ -13,6 +13,7 @@ scenario with T2 halved and doubled.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from pathlib import Path
 from typing import Any
@@ -40,7 +41,7 @@ from twomass_sim.cluster import Engine, Task
 from twomass_sim.runconfig import resolve
 
 __all__ = ["make_network", "make_robust_network", "prune_network", "robust_assignments",
-           "simulate_bag", "train_all", "train_robust"]
+           "simulate_bag", "train_all", "train_robust", "without_clock"]
 
 
 def simulate_bag(scenario: str, preset: str, out: Path,
@@ -74,6 +75,20 @@ def prune_network(preset: str, name: str, model: NeuralModel, runs: Any, test_ru
     set_threads(threads)
     return _finish(prune_one(model, runs, PruneConfig(), echo=not quiet), preset, name,
                    test_run)
+
+
+def without_clock(model: NeuralModel) -> NeuralModel:
+    """``model`` without the wall-clock seconds of its training and pruning steps.
+
+    They depend on the machine and its load, not on the inputs; without them a remade
+    set is the same bytes wherever and on however many workers its tasks ran.
+    """
+    training = {k: v for k, v in model.training.items() if k != "seconds"}
+    if isinstance(training.get("pruning"), dict):
+        training["pruning"] = {k: v for k, v in training["pruning"].items()
+                               if k != "seconds"}
+    history = [{k: v for k, v in h.items() if k != "seconds"} for h in model.history]
+    return dataclasses.replace(model, training=training, history=history)
 
 
 def _finish(model: NeuralModel, preset: str, name: str, test_run: Any) -> NeuralModel:
@@ -124,7 +139,7 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
                                                strict=True):
                 made[(recipe.name, target)] = model
                 path = root / preset / f"{recipe.name}_{target}.json"
-                modelfile.save(model, path)
+                modelfile.save(without_clock(model), path)
                 t = model.metrics["test"]
                 print(f"{preset:5s} {recipe.name:9s} {target}: {model.connections:2d} "
                       f"connections, testing eq. 12 {t['eq12_percent']:.4f} %, max "
@@ -173,7 +188,7 @@ def train_robust(*, work: Path, models: Path | None = None, restarts: int | None
     for (recipe, target), model in zip(mine, engine.run(tasks, f"train {ROBUST}"),
                                        strict=True):
         path = root / ROBUST / f"{recipe.name}_{target}.json"
-        modelfile.save(model, path)
+        modelfile.save(without_clock(model), path)
         t = [model.metrics[k]["eq12_percent"] for k in ("test_T2x0.5", "test",
                                                         "test_T2x2")]
         print(f"{ROBUST} {recipe.name} {target}: {model.connections} connections, "
