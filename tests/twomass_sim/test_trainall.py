@@ -13,7 +13,7 @@ from twomass_estimators.neural.shipped import recipes
 from twomass_sim import simulate
 from twomass_sim.cluster import Engine, Task
 from twomass_sim.runconfig import resolve
-from twomass_sim.trainall import without_clock, make_network
+from twomass_sim.trainall import make_network, without_clock
 
 
 def _bag(out: Path, scenario: str, duration: float) -> Path:
