@@ -118,10 +118,11 @@ class Engine:
                                   ) from None
         else:
             # One thread per process: the tasks are CPU bound and hold the GIL; no
-            # dashboard (it needs bokeh, and a port).
+            # dashboard (it needs bokeh, and a port); the workers' logs only for what
+            # is fatal (closing the cluster makes heartbeats fail, which is no news).
             self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                          processes=True, dashboard_address=None,
-                                         silence_logs=logging.ERROR)
+                                         silence_logs=logging.CRITICAL)
             self._client = Client(self._cluster)
         return self._client
 
@@ -180,14 +181,16 @@ class Engine:
         index = {f.key: i for i, f in enumerate(futures)}
         results: list[Any] = [None] * len(tasks)
         try:
-            for fut in as_completed(futures):
+            # with_results: the results are fetched by the client's event loop as the
+            # tasks finish, not one round trip at a time from here.
+            for fut, res in as_completed(futures, with_results=True, raise_errors=False):
                 i = index[fut.key]
                 if fut.status != "finished":
                     exc = fut.exception()
                     bar.set_postfix_str(f"failed: {tasks[i].name}")
                     client.cancel(futures, force=True)
                     raise _failure(tasks[i], exc)
-                results[i] = fut.result()
+                results[i] = res
                 fut.release()
                 bar.update(1)
                 if on_result:
