@@ -24,7 +24,6 @@ setup(
         "numpy",
         "PyYAML",
         "torch",
-        "tqdm",
     ],
     entry_points={"console_scripts": [
         "twomass = twomass_cli.main:main",

@@ -21,6 +21,7 @@ setup(
         "numpy",
         "matplotlib",
         "tqdm",
+        "dask",
         "distributed",
     ],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_sim"]),

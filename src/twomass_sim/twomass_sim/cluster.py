@@ -31,6 +31,12 @@ from twomass_common.errors import ConfigError, TwomassError
 __all__ = ["SCHEDULER_ENV", "Engine", "Task", "TaskError", "TaskFailed"]
 
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
+# A local worker's settings: no statistical profiler and no GIL monitor. Both are threads
+# that take the GIL every few milliseconds; on a loaded machine every such handover waits
+# for the OS to run the other thread, and the task's own thread slows down. (A cluster's
+# workers: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False and the like, docs/scale-out.md.)
+QUIET_WORKER = {"distributed.worker.profile.enabled": False,
+                "distributed.admin.system-monitor.gil.enabled": False}
 
 
 @dataclass(frozen=True)
@@ -107,6 +113,7 @@ class Engine:
         """The Dask client, starting the local cluster on first use."""
         if self._client is not None:
             return self._client
+        import dask
         from distributed import Client, LocalCluster
 
         if self.scheduler:
@@ -120,9 +127,10 @@ class Engine:
             # One thread per process: the tasks are CPU bound and hold the GIL; no
             # dashboard (it needs bokeh, and a port); the workers' logs only for what
             # is fatal (closing the cluster makes heartbeats fail, which is no news).
-            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                         processes=True, dashboard_address=None,
-                                         silence_logs=logging.CRITICAL)
+            with dask.config.set(QUIET_WORKER):
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                             processes=True, dashboard_address=None,
+                                             silence_logs=logging.CRITICAL)
             self._client = Client(self._cluster)
         return self._client
 
