@@ -22,6 +22,8 @@ setup(
         "matplotlib",
         "scipy",
         "tqdm",
+        "dask",
+        "distributed",
     ],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_sim"]),
                 ("share/twomass_sim", ["package.xml"])],

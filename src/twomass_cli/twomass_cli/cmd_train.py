@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from twomass_cli.clusteropts import add_cluster_options, engine_of
 from twomass_cli.examples import example
 from twomass_estimators.neural.progress import prune_one, train_one
 
@@ -112,8 +113,10 @@ def _train_all(args: argparse.Namespace) -> int:
               f"them with --model {args.out}")
         return 0
     presets = [p.strip() for p in args.presets.split(",") if p.strip()]
-    train_all(presets, work=Path(args.work), models=Path(args.models) if args.models else None,
-              restarts=args.restarts)
+    with engine_of(args) as engine:
+        train_all(presets, work=Path(args.work),
+                  models=Path(args.models) if args.models else None,
+                  restarts=args.restarts, engine=engine, threads=args.threads)
     return 0
 
 
@@ -179,13 +182,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     a.add_argument("--models", help="where to write the model sets (default: the shipped "
                    "models folder of the package)")
     a.add_argument("--restarts", type=int, help="random restarts per network (default 6)")
-    a.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
+    a.add_argument("--threads", type=int, default=1, help="torch threads per network "
+                   "(default: 1)")
     a.add_argument("--params", metavar="PLANT.yaml", help="train for this plant (e.g. from "
                    "twomass identify) instead of the presets; needs --out")
     a.add_argument("--out", metavar="DIR", help="with --params: folder for the model set "
                    "(networks and observer files; use it with --model DIR)")
     a.add_argument("--only", default="", metavar="NAMES", help="with --params: only these "
                    "estimators (e.g. nn_ff,kalman)")
+    add_cluster_options(a)
     example(a, "twomass train-all --models my_models/   # about 3 minutes; then "
             "--model nn_ff=my_models/rig",
             "twomass train-all --presets clean --restarts 2 --models quick_models/",
