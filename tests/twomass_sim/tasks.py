@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 from twomass_common.errors import ConfigError
 
@@ -14,11 +15,14 @@ def square(x: int) -> int:
     return x * x
 
 
-def bad_input(x: int) -> int:
-    """Fails on x < 0 as a bad parameter does, else returns x after ``delay`` s."""
+def bad_input(x: int, done: str = "") -> int:
+    """Fails on x < 0 as a bad parameter does, else returns x after 0.5 s (and leaves a
+    file named x in the folder ``done``, if given)."""
     if x < 0:
         raise ConfigError(f"x = {x}: expected >= 0")
     time.sleep(0.5)
+    if done:
+        (Path(done) / str(x)).touch()
     return x
 
 

@@ -68,7 +68,7 @@ def _alive(pids: set[int]) -> set[int]:
 
 
 @pytest.mark.timeout(300)
-def test_local_cluster_results_failure_and_interrupt() -> None:
+def test_local_cluster_results_failure_and_interrupt(tmp_path: Path) -> None:
     """Two local workers: results in order from both; a bad input fails at once; an
     interrupt cancels the tasks and leaves no worker process behind."""
     with Engine(workers=2) as eng:
@@ -76,12 +76,12 @@ def test_local_cluster_results_failure_and_interrupt() -> None:
         assert got == [i * i for i in range(8)]
         pids = set(eng.run([Task(f"p{i}", tasks.pid, (i,)) for i in range(6)], "pid"))
         assert len(pids) == 2 and os.getpid() not in pids
-        t0 = time.perf_counter()
         with pytest.raises(TaskFailed, match=r"^task plant 3: x = -1"):
-            eng.run([Task(f"plant {i}", tasks.bad_input, (-1 if i == 3 else i,))
+            eng.run([Task(f"plant {i}", tasks.bad_input, (-1 if i == 3 else i, str(tmp_path)))
                      for i in range(40)], "bad")
-        # 40 tasks of 0.5 s on two workers take 10 s; the failure came long before.
-        assert time.perf_counter() - t0 < 8
+        # The failure ends the run at once: the tasks after it are cancelled, not run.
+        time.sleep(1.0)  # what was running when it failed may finish
+        assert len(list(tmp_path.iterdir())) < 20
 
         def interrupt(i: int, r: object) -> None:
             raise KeyboardInterrupt

@@ -184,7 +184,10 @@ class Engine:
         run_id = uuid.uuid4().hex[:8]
         # Unique keys: several runs may share one scheduler; pure=False so that two equal
         # tasks are still two tasks.
-        futures = [client.submit(t.fn, *t.args, key=f"{t.name}-{run_id}-{i}", pure=False)
+        # Priorities in the tasks' order: the scheduler would otherwise pick among tasks
+        # submitted together by other criteria, and a failing one could run last.
+        futures = [client.submit(t.fn, *t.args, key=f"{t.name}-{run_id}-{i}", pure=False,
+                                 priority=len(tasks) - i)
                    for i, t in enumerate(tasks)]
         index = {f.key: i for i, f in enumerate(futures)}
         results: list[Any] = [None] * len(tasks)
