@@ -1,29 +1,63 @@
 # Two commands for a fresh machine: `make demo` and `make test`.
-# Both create .venv when it is missing (about 3 minutes: torch is large). The
-# requirements are not byte-compiled at install (--no-compile): Python compiles what
-# it imports, once, and most of torch's files are never imported here.
+# Both create .venv when it is missing. uv (pinned, installed by pip) installs the pinned
+# wheels in parallel. `make demo` installs only what the demo imports (requirements.txt,
+# no torch: the shipped networks run on numpy); `make test` and `make venv` add torch and
+# the tools. Every step byte-compiles what it installed, so no run compiles a module,
+# whatever PYTHONDONTWRITEBYTECODE says (Python still reads the .pyc files it finds).
 
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
+UV_PIN := uv==0.13.8
+UV := $(BIN)/uv
+INSTALL := $(UV) pip install -q --python $(BIN)/python
+# Stamps: runtime requirements, all requirements, the editable packages, everything.
+RUNTIME := $(VENV)/.twomass-runtime
+DEPS := $(VENV)/.twomass-deps
+PACKAGES := $(VENV)/.twomass-packages
 STAMP := $(VENV)/.twomass-installed
 PKGS := twomass_common twomass_bags twomass_plant twomass_control twomass_estimators twomass_sim twomass_nodes twomass_bringup twomass_cli twomass_testing
+# compileall writes .pyc whatever PYTHONDONTWRITEBYTECODE says. Left out: the parts of
+# torch and its dependencies that nothing here imports (a third of the venv's files).
+NOT_IMPORTED := /torch/(_inductor|_dynamo|onnx|testing/_internal)/|/site-packages/(sympy|networkx)/
+COMPILE_SITE = $(BIN)/python -m compileall -q -j 0 -x '$(NOT_IMPORTED)' $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))') >/dev/null
+# The editable sources (__pycache__ is gitignored); cheap when nothing changed, so
+# `make demo` and `make test` run it again after edits.
+COMPILE_SRC = $(BIN)/python -m compileall -q -j 0 $(foreach p,$(PKGS),src/$(p)/$(p)) >/dev/null
 # DDS stays on loopback; each make run gets its own domain unless one is given.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
 
-.PHONY: demo test lint venv clean-venv models bench
+.PHONY: demo test lint venv deps clean-venv models bench
 
 venv: $(STAMP)
+deps: $(DEPS)
 
-$(STAMP): requirements.txt requirements-dev.txt $(foreach p,$(PKGS),src/$(p)/pyproject.toml src/$(p)/setup.py) $(wildcard src/*/*/csrc/*.c)
+$(UV):
 	@cc --version >/dev/null 2>&1 || { echo "make: no C compiler: the plant and controller kernels are C; install one (Debian/Ubuntu: sudo apt-get install build-essential; Fedora: sudo dnf install gcc make), then run make again" >&2; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --disable-pip-version-check --no-compile -r requirements.txt -r requirements-dev.txt
-	$(BIN)/python -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --config-settings editable_mode=compat $(foreach p,$(PKGS),-e src/$(p))
-	touch $(STAMP)
+	$(BIN)/python -m pip install -q --disable-pip-version-check $(UV_PIN)
 
-demo: $(STAMP)
+$(RUNTIME): requirements.txt | $(UV)
+	$(INSTALL) -r requirements.txt
+	$(COMPILE_SITE)
+	touch $@
+
+$(DEPS): requirements.txt requirements-torch.txt requirements-dev.txt $(RUNTIME)
+	$(INSTALL) -r requirements.txt -r requirements-torch.txt -r requirements-dev.txt
+	$(COMPILE_SITE)
+	touch $@
+
+$(PACKAGES): $(foreach p,$(PKGS),src/$(p)/pyproject.toml src/$(p)/setup.py) $(wildcard src/*/*/csrc/*.c) $(RUNTIME)
+	$(INSTALL) --no-deps --no-build-isolation -C editable_mode=compat $(foreach p,$(PKGS),-e src/$(p))
+	$(COMPILE_SRC)
+	touch $@
+
+$(STAMP): $(DEPS) $(PACKAGES)
+	touch $@
+
+demo: $(PACKAGES)
+	@$(COMPILE_SRC)
 	$(BIN)/twomass demo
 
 lint: $(STAMP)
@@ -33,12 +67,15 @@ lint: $(STAMP)
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
 # kernels off: green here is green on a CPU without AVX-512 or AVX2 (docs/development.md).
+# The suite on parallel workers (its graphs are mostly waiting on DDS, not on a core).
+WORKERS ?= -n 3
 PINNED := $(BIN)/python -m pytest -m pinned -p no:cacheprovider --durations=3
 NO_AVX512 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
 NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA OPENBLAS_CORETYPE=Nehalem
 
 test: lint
-	$(BIN)/python -m pytest
+	@$(COMPILE_SRC)
+	$(BIN)/python -m pytest $(WORKERS)
 	$(NO_AVX512) $(PINNED)
 	$(NO_AVX2) $(PINNED)
 

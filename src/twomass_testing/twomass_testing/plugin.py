@@ -14,14 +14,33 @@ from twomass_testing.streams import RosClient
 
 __all__ = ["launch_graph", "next_domain_id", "ros_client", "ros_domain", "start_node"]
 
-# Domains 1..230, starting where this pytest process's pid puts it, so that parallel
-# pytest runs on one machine rarely meet (each test also gets one of its own).
-_DOMAINS = itertools.count((os.getpid() * 7) % 80 + 1)
+_MAX_DOMAIN = 230  # the highest ROS_DOMAIN_ID whose DDS ports fit below 65536
+
+
+def _domains() -> Iterator[int]:
+    """This process's ROS_DOMAIN_IDs, 1..230, starting where the run's pid puts them, so
+    that parallel pytest runs on one machine rarely meet.
+
+    Under pytest-xdist worker ``gwI`` of N takes every N-th domain from the start that
+    all workers share (their parent's pid), so no two workers ever use the same one.
+    """
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if worker.startswith("gw"):
+        index, count = int(worker[2:]), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+        start = os.getppid()
+    else:
+        index, count, start = 0, 1, os.getpid()
+    span = _MAX_DOMAIN - _MAX_DOMAIN % count  # a multiple of count: wrapping keeps I mod N
+    for k in itertools.count():
+        yield ((start * 7) % 80 + index + k * count) % span + 1
+
+
+_DOMAINS = _domains()
 
 
 def next_domain_id() -> int:
-    """A ROS_DOMAIN_ID that no other test of this pytest run uses."""
-    return (next(_DOMAINS) - 1) % 230 + 1
+    """A ROS_DOMAIN_ID that no other test of this pytest run uses (nor another worker's)."""
+    return next(_DOMAINS)
 
 
 @pytest.fixture
