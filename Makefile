@@ -17,8 +17,9 @@ DEPS := $(VENV)/.twomass-deps
 PACKAGES := $(VENV)/.twomass-packages
 STAMP := $(VENV)/.twomass-installed
 PKGS := twomass_common twomass_bags twomass_plant twomass_control twomass_estimators twomass_sim twomass_nodes twomass_bringup twomass_cli twomass_testing
-# compileall writes .pyc whatever PYTHONDONTWRITEBYTECODE says. Left out: the parts of
-# torch and its dependencies that nothing here imports (a third of the venv's files).
+# compileall writes .pyc whatever PYTHONDONTWRITEBYTECODE says. The demo's venv gets only
+# what the project imports (tools/compile_imports.py), the whole venv everything but the
+# parts of torch and its dependencies that nothing here imports (a third of its files).
 NOT_IMPORTED := /torch/(_inductor|_dynamo|onnx|testing/_internal)/|/site-packages/(sympy|networkx)/
 COMPILE_SITE = $(BIN)/python -m compileall -q -j 0 -x '$(NOT_IMPORTED)' $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))') >/dev/null
 # The editable sources (__pycache__ is gitignored); cheap when nothing changed, so
@@ -40,7 +41,6 @@ $(UV):
 
 $(RUNTIME): requirements.txt | $(UV)
 	$(INSTALL) -r requirements.txt
-	$(COMPILE_SITE)
 	touch $@
 
 $(DEPS): requirements.txt requirements-torch.txt requirements-dev.txt $(RUNTIME)
@@ -51,6 +51,7 @@ $(DEPS): requirements.txt requirements-torch.txt requirements-dev.txt $(RUNTIME)
 $(PACKAGES): $(foreach p,$(PKGS),src/$(p)/pyproject.toml src/$(p)/setup.py) $(wildcard src/*/*/csrc/*.c) $(RUNTIME)
 	$(INSTALL) --no-deps --no-build-isolation -C editable_mode=compat $(foreach p,$(PKGS),-e src/$(p))
 	$(COMPILE_SRC)
+	$(BIN)/python tools/compile_imports.py $(PKGS)
 	touch $@
 
 $(STAMP): $(DEPS) $(PACKAGES)
