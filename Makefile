@@ -68,8 +68,9 @@ lint: $(STAMP)
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
 # kernels off: green here is green on a CPU without AVX-512 or AVX2 (docs/development.md).
-# The suite on parallel workers (its graphs are mostly waiting on DDS, not on a core).
-WORKERS ?= -n 3
+# The suite on parallel workers (its graphs mostly wait on DDS, not on a core); how the
+# tests are spread: tests/conftest.py.
+WORKERS ?= -n 3 --dist loadgroup
 PINNED := $(BIN)/python -m pytest -m pinned -p no:cacheprovider --durations=3
 NO_AVX512 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
 NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA OPENBLAS_CORETYPE=Nehalem

@@ -16,13 +16,13 @@ ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
     PYTHON=python3.11 \
     PATH=/twomass/.venv/bin:$PATH
 
-# The pinned requirements first, exactly as `make venv` installs them, in a layer of
-# their own: a change of the sources does not download torch again.
-COPY requirements.txt requirements-dev.txt ./
-RUN python3.11 -m venv .venv \
- && .venv/bin/python -m pip install -q --disable-pip-version-check --no-compile -r requirements.txt -r requirements-dev.txt
+# The pinned requirements first, by the same make target as on a fresh machine (uv, then
+# every requirement file, byte-compiled), in a layer of their own: a change of the
+# sources does not download torch again.
+COPY Makefile requirements.txt requirements-torch.txt requirements-dev.txt ./
+RUN make deps && rm -rf /root/.cache/uv /root/.cache/pip
 
 COPY . .
-# The packages, editable, by the same target as on a fresh machine (requirements are met).
+# The packages, editable and byte-compiled, by the same target (requirements are met).
 RUN make venv
 CMD ["make", "demo"]

@@ -4,6 +4,10 @@ The project's own pytest plug-in (``twomass_testing``, loaded by its entry point
 gives every test its own DDS domain (``ros_domain``), graphs and nodes as real
 processes (``launch_graph``, ``start_node``) and the test's own rclpy node
 (``ros_client``). ``ros_env`` is the environment those processes get.
+
+``make test`` runs the suite on pytest-xdist workers (``--dist loadgroup``): the slowest
+tests start first, and the tests of a module with a module-scoped fixture (a bag that
+they all read, a colcon build) stay on one worker, so that the fixture is made once.
 """
 
 from __future__ import annotations
@@ -19,6 +23,37 @@ from twomass_testing.plugin import next_domain_id  # noqa: F401  (tests import i
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
+
+
+# The slowest tests (minutes on two cores), started first so that no worker is left
+# with one of them at the end; in this order.
+SLOW_FIRST = (
+    "tests/test_readme.py::test_readme_examples_run",
+    "tests/integration/test_two_hosts.py",
+    "tests/twomass_cli/test_report.py",
+    "tests/integration/test_view.py",
+    "tests/test_colcon.py",
+    "tests/integration/test_feedback_swap.py",
+    "tests/test_docker.py::test_compose_commands_run_the_demo",
+)
+
+
+def _rank(item: pytest.Item) -> int:
+    """Where ``item`` starts: its place in SLOW_FIRST, or after all of them."""
+    return next((i for i, p in enumerate(SLOW_FIRST) if item.nodeid.startswith(p)),
+                len(SLOW_FIRST))
+
+
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the xdist_group marks
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Slowest first; a module's tests that share a module-scoped fixture in one group."""
+    items.sort(key=_rank)  # stable: the rest keeps its order
+    for item in items:
+        # pytest has no public accessor for an item's fixture definitions.
+        info = getattr(item, "_fixtureinfo", None)
+        defs = info.name2fixturedefs.values() if info is not None else ()
+        if any(d[-1].scope in ("module", "class") for d in defs):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
 @pytest.fixture

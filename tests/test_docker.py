@@ -102,38 +102,43 @@ def test_dds_over_the_compose_network() -> None:
     assert any(v.endswith(":/bags") for v in vols)
 
 
-def _pip_requirement_files(lines: list[str]) -> list[tuple[str, ...]]:
-    """The ``-r FILE`` sets of every ``pip install`` among ``lines``."""
-    out = []
+def _requirement_files(lines: list[str]) -> set[str]:
+    """The ``-r FILE`` arguments of every install command among ``lines``."""
+    out: set[str] = set()
     for line in lines:
-        if "pip install" in line and " -r " in line:
+        if "install" in line.lower() and " -r " in line:
             words = shlex.split(line.replace("\\", " "))
-            out.append(tuple(sorted(w2 for w1, w2 in itertools.pairwise(words)
-                                    if w1 == "-r")))
+            out |= {w2 for w1, w2 in itertools.pairwise(words) if w1 == "-r"}
     return out
 
 
 def test_image_installs_the_pinned_requirements_as_make() -> None:
-    """The Dockerfile installs the same requirement files as ``make venv``, then runs it."""
+    """The Dockerfile installs the requirements by ``make deps``, then runs ``make venv``;
+    every requirement file that ``make`` installs is in the image first, and pinned."""
     make = (REPO / "Makefile").read_text()
-    recipe = re.search(r"^\$\(STAMP\):.*\n((?:\t.*\n)+)", make, re.M)
-    assert recipe is not None
-    make_sets = _pip_requirement_files(recipe.group(1).splitlines())
-    assert make_sets == [("requirements-dev.txt", "requirements.txt")]
+    recipes = re.findall(r"^\$\((?:RUNTIME|DEPS)\):.*\n((?:\t.*\n)+)", make, re.M)
+    assert len(recipes) == 2
+    files = _requirement_files("".join(recipes).splitlines())
+    assert {"requirements.txt", "requirements-torch.txt", "requirements-dev.txt"} <= files
+    # make deps: every requirement file, nothing of the sources.
+    assert re.search(r"^deps: \$\(DEPS\)$", make, re.M)
     # Join continuation lines: each RUN is one logical line.
     docker = DOCKERFILE.read_text().replace("\\\n", " ")
     lines = [x.strip() for x in docker.splitlines() if x.strip() and not x.startswith("#")]
-    assert _pip_requirement_files(lines) == make_sets
-    copies = " ".join(x for x in lines if x.startswith("COPY "))
-    for f in make_sets[0]:
-        assert f in copies
-    assert any(re.match(r"RUN make venv\b", x) for x in lines)
+    deps = next(i for i, x in enumerate(lines) if re.match(r"RUN make deps\b", x))
+    copy_all = lines.index("COPY . .")
+    venv = next(i for i, x in enumerate(lines) if re.match(r"RUN make venv\b", x))
+    assert deps < copy_all < venv
+    copied = " ".join(x for x in lines[:deps] if x.startswith("COPY ")).split()
+    for f in [*files, "Makefile"]:
+        assert f in copied, f"{f} is not in the image before make deps"
     # What make checks first (a C compiler) is in the image.
     assert "build-essential" in docker
-    for f in make_sets[0]:
+    for f in files:
         for req in (REPO / f).read_text().splitlines():
             req = req.split("#")[0].strip()
             assert not req or "==" in req, f"{f}: {req!r} is not pinned"
+    assert re.search(r"^UV_PIN := uv==\S+$", make, re.M), "uv itself is pinned"
 
 
 @pytest.mark.timeout(600)

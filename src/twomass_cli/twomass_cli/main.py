@@ -62,6 +62,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 0
     except Exception as exc:
+        if isinstance(exc, ModuleNotFoundError) and exc.name == "torch":
+            # `make demo` installs no torch: the shipped networks run on numpy.
+            print("twomass: error: this command needs torch, which this venv lacks: `make "
+                  "venv` installs it (requirements-torch.txt)", file=sys.stderr)
+            return 1
         # A fault of ours, not of the input: one line, and the traceback on request.
         if os.environ.get("TWOMASS_DEBUG"):
             raise
