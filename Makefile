@@ -20,7 +20,7 @@ PKGS := twomass_common twomass_bags twomass_plant twomass_control twomass_estima
 # compileall writes .pyc whatever PYTHONDONTWRITEBYTECODE says. The demo's venv gets only
 # what the project imports (tools/compile_imports.py), the whole venv everything but the
 # parts of torch and its dependencies that nothing here imports (a third of its files).
-NOT_IMPORTED := /torch/(_inductor|_dynamo|onnx|testing/_internal)/|/site-packages/(sympy|networkx)/
+NOT_IMPORTED := /torch/(_inductor|_dynamo|onnx|testing/_internal)/|/site-packages/(sympy|networkx|pip)/
 COMPILE_SITE = $(BIN)/python -m compileall -q -j 0 -x '$(NOT_IMPORTED)' $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))') >/dev/null
 # The editable sources (__pycache__ is gitignored); cheap when nothing changed, so
 # `make demo` and `make test` run it again after edits.
@@ -65,12 +65,13 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests bench
 	$(BIN)/mypy src
 
-# The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
-# off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
-# kernels off: green here is green on a CPU without AVX-512 or AVX2 (docs/development.md).
 # The suite on parallel workers (its graphs mostly wait on DDS, not on a core); how the
 # tests are spread: tests/conftest.py.
 WORKERS ?= -n 3 --dist loadgroup
+# The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
+# off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
+# kernels off: green here is green on a CPU without AVX-512 or AVX2 (docs/development.md).
+# No `pinned` test selected (pytest's exit code 5) is no failure.
 PINNED := $(BIN)/python -m pytest -m pinned -p no:cacheprovider --durations=3
 NO_AVX512 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
 NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA OPENBLAS_CORETYPE=Nehalem
@@ -78,8 +79,8 @@ NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AV
 test: lint
 	@$(COMPILE_SRC)
 	$(BIN)/python -m pytest $(WORKERS)
-	$(NO_AVX512) $(PINNED)
-	$(NO_AVX2) $(PINNED)
+	$(NO_AVX512) $(PINNED) || [ $$? -eq 5 ]
+	$(NO_AVX2) $(PINNED) || [ $$? -eq 5 ]
 
 models: $(STAMP)
 	$(BIN)/twomass train-all
