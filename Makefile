@@ -21,10 +21,10 @@ PKGS := twomass_common twomass_bags twomass_plant twomass_control twomass_estima
 # what the project imports (tools/compile_imports.py), the whole venv everything but the
 # parts of torch and its dependencies that nothing here imports (a third of its files).
 NOT_IMPORTED := /torch/(_inductor|_dynamo|onnx|testing/_internal)/|/site-packages/(sympy|networkx|pip)/
-COMPILE_SITE = $(BIN)/python -m compileall -q -j 0 -x '$(NOT_IMPORTED)' $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))') >/dev/null
+COMPILE_SITE = $(BIN)/python -m compileall -q -j 0 -x '$(NOT_IMPORTED)' $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))')
 # The editable sources (__pycache__ is gitignored); cheap when nothing changed, so
 # `make demo` and `make test` run it again after edits.
-COMPILE_SRC = $(BIN)/python -m compileall -q -j 0 $(foreach p,$(PKGS),src/$(p)/$(p)) >/dev/null
+COMPILE_SRC = $(BIN)/python -m compileall -q -j 0 $(foreach p,$(PKGS),src/$(p)/$(p))
 # DDS stays on loopback; each make run gets its own domain unless one is given.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 100 + 100 )))
