@@ -62,7 +62,7 @@ demo: $(PACKAGES)
 	$(BIN)/twomass demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff check src tests bench tools
 	$(BIN)/mypy src
 
 # The suite on parallel workers (its graphs mostly wait on DDS, not on a core); how the
