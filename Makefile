@@ -21,7 +21,10 @@ PKGS := twomass_common twomass_bags twomass_plant twomass_control twomass_estima
 # what the project imports (tools/compile_imports.py), the whole venv everything but the
 # parts of torch and its dependencies that nothing here imports (a third of its files).
 NOT_IMPORTED := /torch/(_inductor|_dynamo|onnx|testing/_internal)/|/site-packages/(sympy|networkx|pip)/
-COMPILE_SITE = $(BIN)/python -m compileall -q -j 0 -x '$(NOT_IMPORTED)' $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))')
+PURELIB = $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))')
+COMPILE_SITE = $(BIN)/python -m compileall -q -j 0 -x '$(NOT_IMPORTED)' $(PURELIB)
+# setuptools, which each of the ten parallel package builds would compile again.
+COMPILE_BUILD = site=$(PURELIB) && $(BIN)/python -m compileall -q -j 0 $$site/setuptools $$site/pkg_resources $$site/_distutils_hack
 # The editable sources (__pycache__ is gitignored); cheap when nothing changed, so
 # `make demo` and `make test` run it again after edits.
 COMPILE_SRC = $(BIN)/python -m compileall -q -j 0 $(foreach p,$(PKGS),src/$(p)/$(p))
@@ -41,6 +44,7 @@ $(UV):
 
 $(RUNTIME): requirements.txt | $(UV)
 	$(INSTALL) -r requirements.txt
+	$(COMPILE_BUILD)
 	touch $@
 
 $(DEPS): requirements.txt requirements-torch.txt requirements-dev.txt $(RUNTIME)
