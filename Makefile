@@ -69,9 +69,8 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests bench tools
 	$(BIN)/mypy src
 
-# The suite on two workers, one per core (a third gained little and starved the real-time
-# graphs of the tests under load); how the
-# tests are spread: tests/conftest.py.
+# The suite on two workers, one per core (three graphs at once starved the real-time
+# tests under load); how the tests are spread: tests/conftest.py.
 WORKERS ?= -n 2 --dist loadgroup
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
