@@ -29,13 +29,14 @@ from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_nodes.executor import spin_until
 from twomass_nodes.paramclient import get_parameters, set_parameter, wait_for
-from twomass_nodes.qos import LATCHED_QOS
+from twomass_nodes.qos import LATCHED_QOS, SAMPLE_DEPTH
 
 __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "find",
            "node_name_of", "restore_priority", "run_info", "start_process", "use",
            "wait_for_estimate"]
 
 SERVICE_WAIT = 5.0  # s for a node's services to appear and answer
+USE_SETTLE = 0.3  # s `use` watches the commands after the switch for a fall-back
 LIVENESS_WAIT = 2.0  # s for a node seen in discovery to answer before it counts as gone
 STARTUP_NICE = 10  # niceness of a started node until its first estimate
 
@@ -283,13 +284,17 @@ def use(node: Node, ex: Executor, source: str, timeout: float = 10.0) -> float:
                               f"'twomass estimator reload {source} --model FILE' or a "
                               "lifecycle activate first")
     got: list[float] = []
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+    left: list[tuple[float, str]] = []  # a command of another source after the switch
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
 
     def on_command(m: Any) -> None:
+        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         if m.header.frame_id == source:
-            got.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+            got.append(t)
+        elif got and not left:
+            left.append((t, m.header.frame_id))
 
     sub = node.create_subscription(JointState, topics.COMMAND, on_command, qos)
     try:
@@ -299,6 +304,15 @@ def use(node: Node, ex: Executor, source: str, timeout: float = 10.0) -> float:
             why = f"; the controller's last event: {last}" if last else " (is the run going?)"
             raise ConfigError(f"{ctrl} accepted feedback {source} but no command used it "
                               f"within {timeout:g} s{why}")
+        # A source that fails at once (the controller falls back in the next samples)
+        # is no switch: look a moment longer before saying it is in use.
+        spin_until(ex, lambda: bool(left), USE_SETTLE)
+        if left:
+            t, frame = left[0]
+            last = _last_event(node, ex)
+            raise ConfigError(f"{ctrl} fed {source} back from t = {got[0]:.3f} s but fell "
+                              f"back to {frame} at t = {t:.3f} s"
+                              + (f": {last}" if last else ""))
     finally:
         node.destroy_subscription(sub)
     return got[0]
