@@ -73,6 +73,16 @@ def run_cli(*args: str, env: dict[str, str] | None = None, timeout: float = 300,
     return proc
 
 
+def one_line_error(proc: subprocess.CompletedProcess[str], *words: str) -> str:
+    """The single stderr line of a refused command (exit code 2) holding ``words``."""
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("twomass: error: "), lines
+    for w in words:
+        assert w in lines[0], lines[0]
+    return str(lines[0])
+
+
 @pytest.fixture
 def cli() -> object:
     """The ``run_cli`` helper."""

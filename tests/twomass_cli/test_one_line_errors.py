@@ -10,20 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_cli
+from tests.conftest import one_line_error, run_cli
 
 SHIPPED = (Path(__file__).resolve().parents[2] / "src" / "twomass_estimators"
            / "twomass_estimators" / "models" / "rig" / "linear_w2.json")
-
-
-def _one_line(proc: object, *words: str) -> str:
-    """The single stderr line of a refused command (exit code 2) holding ``words``."""
-    assert proc.returncode == 2, (proc.stdout, proc.stderr)  # type: ignore[attr-defined]
-    lines = proc.stderr.strip().splitlines()  # type: ignore[attr-defined]
-    assert len(lines) == 1 and lines[0].startswith("twomass: error: "), lines
-    for w in words:
-        assert w in lines[0], lines[0]
-    return str(lines[0])
 
 
 ROS_COMMANDS = [["topic", "list"], ["node", "list"], ["estimator", "list"], ["use", "kalman"],
@@ -37,15 +27,15 @@ def test_bad_domain_is_one_line_before_ros_starts(cmd: list[str], tmp_path: Path
     for dom in ("abc", "300"):
         env = {**os.environ, "ROS_DOMAIN_ID": dom}
         proc = run_cli(*cmd, env=env, timeout=60)
-        _one_line(proc, f"ROS_DOMAIN_ID='{dom}'", "0 to 232")
+        one_line_error(proc, f"ROS_DOMAIN_ID='{dom}'", "0 to 232")
         assert proc.stdout == ""
 
 
-def test_home_unset_is_one_line(tmp_path: Path) -> None:
+def test_home_unset_isone_line_error(tmp_path: Path) -> None:
     """No HOME (and no ROS_LOG_DIR): one line naming HOME, not a 12-line rcutils banner."""
     env = {k: v for k, v in os.environ.items() if k not in ("HOME", "ROS_HOME", "ROS_LOG_DIR")}
     for cmd in (["topic", "list"], ["bag", "record", "-o", str(tmp_path / "b")], ["view"]):
-        _one_line(run_cli(*cmd, env=env, timeout=60), "HOME is not set")
+        one_line_error(run_cli(*cmd, env=env, timeout=60), "HOME is not set")
     assert not (tmp_path / "b").exists()
 
 
@@ -63,7 +53,7 @@ def test_ascii_terminal_and_a_non_ascii_path(tmp_path: Path) -> None:
     ("--wait", "nan", "wait"), ("--rate", "inf", "rate")])
 def test_play_bounds(option: str, value: str, words: str) -> None:
     """bag play with an offset, rate or wait that cannot be played: one line."""
-    _one_line(run_cli("bag", "play", "nosuchbag", option, value, timeout=60), words)
+    one_line_error(run_cli("bag", "play", "nosuchbag", option, value, timeout=60), words)
 
 
 def test_models_with_huge_integers(tmp_path: Path) -> None:
@@ -74,12 +64,12 @@ def test_models_with_huge_integers(tmp_path: Path) -> None:
                                                         '"version": ' + "1" * 100_000))):
         f = tmp_path / f"{name}.json"
         f.write_text(patch(json.dumps(doc, indent=1)))
-        _one_line(run_cli("prune", str(f), "--bag", "x", "--out", str(tmp_path / "o.json"),
+        one_line_error(run_cli("prune", str(f), "--bag", "x", "--out", str(tmp_path / "o.json"),
                           timeout=120), "digits")
     dup = tmp_path / "dup.json"
     dup.write_text(json.dumps(doc, indent=1).replace('"version": 1,',
                                                      '"version": 1,\n "version": 1,'))
-    _one_line(run_cli("prune", str(dup), "--bag", "x", "--out", str(tmp_path / "o.json"),
+    one_line_error(run_cli("prune", str(dup), "--bag", "x", "--out", str(tmp_path / "o.json"),
                       timeout=120), "'version' given twice")
 
 
@@ -104,14 +94,14 @@ def test_model_from_dev_zero_and_a_fifo(tmp_path: Path) -> None:
 
 def test_noise_whose_sigmas_overflow_is_refused(tmp_path: Path) -> None:
     """plant.me_noise=1.7e308: refused up front, naming the bound; no bag."""
-    _one_line(run_cli("simulate", "--scenario", "step", "--set", "plant.me_noise=1.7e308",
+    one_line_error(run_cli("simulate", "--scenario", "step", "--set", "plant.me_noise=1.7e308",
                       "--out", str(tmp_path / "n")), "plant.me_noise", "<= 1000 p.u.")
     assert not (tmp_path / "n").exists()
 
 
 def test_view_host_is_blamed_not_the_port() -> None:
     """--host 999.1.1.1: the host is named, not the port."""
-    line = _one_line(run_cli("view", "--host", "999.1.1.1", "--port", "18766", timeout=60))
+    line = one_line_error(run_cli("view", "--host", "999.1.1.1", "--port", "18766", timeout=60))
     assert "--host 999.1.1.1" in line and "--port" not in line
 
 

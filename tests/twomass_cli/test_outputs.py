@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_cli
+from tests.conftest import one_line_error, run_cli
 from twomass_common.errors import ConfigError, ModelFileError
 
 SHIPPED = (Path(__file__).resolve().parents[2] / "src" / "twomass_estimators"
@@ -20,16 +20,6 @@ SHIPPED = (Path(__file__).resolve().parents[2] / "src" / "twomass_estimators"
 
 def _md5(p: Path) -> str:
     return hashlib.md5(p.read_bytes()).hexdigest()
-
-
-def _one_line(proc: object, *words: str) -> str:
-    """The single stderr line of a refused command (exit code 2) holding ``words``."""
-    assert proc.returncode == 2, (proc.stdout, proc.stderr)  # type: ignore[attr-defined]
-    lines = proc.stderr.strip().splitlines()  # type: ignore[attr-defined]
-    assert len(lines) == 1 and lines[0].startswith("twomass: error: "), lines
-    for w in words:
-        assert w in lines[0], lines[0]
-    return str(lines[0])
 
 
 @pytest.fixture(scope="module")
@@ -56,9 +46,9 @@ def test_export_never_replaces_a_fifo_a_link_or_a_file(step_bag: Path, tmp_path:
     sums = {p: _md5(p) for p in (precious, old)}
     for out, words in ((fifo, "not a regular file"), (link, "symbolic link"),
                        (dangling, "symbolic link"), (old, "already exists")):
-        _one_line(run_cli("bag", "export", str(step_bag), "--csv", str(out)), words)
+        one_line_error(run_cli("bag", "export", str(step_bag), "--csv", str(out)), words)
         if out is not old:  # --force replaces a regular file only
-            _one_line(run_cli("bag", "export", str(step_bag), "--csv", str(out), "--force"),
+            one_line_error(run_cli("bag", "export", str(step_bag), "--csv", str(out), "--force"),
                       words)
     assert fifo.exists() and not fifo.is_file()
     assert {p: _md5(p) for p in sums} == sums and not (tmp_path / "made.csv").exists()
@@ -77,9 +67,9 @@ def test_train_and_prune_refuse_existing_and_linked_outputs(step_bag: Path,
     shutil.copy(SHIPPED, model)
     sums = {p: _md5(p) for p in (precious, model)}
     train = ["train", "--bag", str(step_bag), "--arch", "linear", "--target", "w2", "--out"]
-    _one_line(run_cli(*train, str(model)), "already exists", "--force")
-    _one_line(run_cli(*train, str(link), "--force"), "symbolic link")
-    _one_line(run_cli("prune", str(model), "--bag", str(step_bag), "--out", str(model)),
+    one_line_error(run_cli(*train, str(model)), "already exists", "--force")
+    one_line_error(run_cli(*train, str(link), "--force"), "symbolic link")
+    one_line_error(run_cli("prune", str(model), "--bag", str(step_bag), "--out", str(model)),
               "already exists")
     assert {p: _md5(p) for p in sums} == sums
 
@@ -92,16 +82,16 @@ def test_evaluate_refuses_files_of_an_earlier_evaluation(step_bag: Path, tmp_pat
     before = _md5(out / "metrics.json")
     cmd = ["evaluate", "--bag", str(step_bag), "--estimators", "luenberger", "--no-plots",
            "--out"]
-    _one_line(run_cli(*cmd, str(out)), "metrics.json", "already exists")
+    one_line_error(run_cli(*cmd, str(out)), "metrics.json", "already exists")
     (out / "metrics.json").unlink()
     precious = tmp_path / "precious.txt"
     precious.write_text("keep me\n")
     (out / "metrics.json").symlink_to(precious)
-    _one_line(run_cli(*cmd, str(out), "--force"), "symbolic link")
+    one_line_error(run_cli(*cmd, str(out), "--force"), "symbolic link")
     assert precious.read_text() == "keep me\n"
     linked_dir = tmp_path / "evlink"
     linked_dir.symlink_to(out)
-    _one_line(run_cli(*cmd, str(linked_dir)), "symbolic link")
+    one_line_error(run_cli(*cmd, str(linked_dir)), "symbolic link")
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]
     assert before
 
@@ -150,11 +140,11 @@ def test_bag_outputs_onto_dangling_links_and_empty_names(tmp_path: Path) -> None
     """simulate --out a dangling link or "": one line naming what was given."""
     link = tmp_path / "dangling"
     link.symlink_to(tmp_path / "target")
-    _one_line(run_cli("simulate", "--scenario", "step", "--out", str(link)), "symbolic link")
+    one_line_error(run_cli("simulate", "--scenario", "step", "--out", str(link)), "symbolic link")
     assert not (tmp_path / "target").exists()
-    _one_line(run_cli("simulate", "--scenario", "step", "--out", ""), "output bag ''")
-    _one_line(run_cli("launch", "--scenario", "step", "--record", str(link)), "symbolic link")
-    _one_line(run_cli("bag", "record", "-o", str(link), timeout=60), "symbolic link")
+    one_line_error(run_cli("simulate", "--scenario", "step", "--out", ""), "output bag ''")
+    one_line_error(run_cli("launch", "--scenario", "step", "--record", str(link)), "symbolic link")
+    one_line_error(run_cli("bag", "record", "-o", str(link), timeout=60), "symbolic link")
     assert not (tmp_path / "target").exists()
 
 
