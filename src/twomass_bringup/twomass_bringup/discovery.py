@@ -91,6 +91,9 @@ class Discovery:
 
         if self.node is not None:
             with contextlib.suppress(Exception):
+                self.executor.remove_node(self.node)
+                self.executor.shutdown()
+            with contextlib.suppress(Exception):
                 self.node.destroy_node()
         rclpy.try_shutdown()
 
