@@ -51,9 +51,15 @@ def _run(args: argparse.Namespace) -> int:
         cfg = from_record(info, args.repeat)
     else:
         cfg = config_from(args)
-    summary = simulate.run(cfg)
+    drops = None
+    if args.drop_samples:
+        from twomass_sim.drops import parse_drops
+
+        drops = parse_drops(args.drop_samples)
+    summary = simulate.run(cfg, drops)
     counts = simulate.write_run(args.out, cfg, summary.result, storage=args.storage,
-                                compress=not args.no_compress)
+                                compress=not args.no_compress,
+                                drops=args.drop_samples or "")
     res = summary.result
     n = res.n
     e = res.state[:n, 1] - res.w_ref[:n]
@@ -77,6 +83,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--out", required=True, metavar="BAG", help="bag folder to create")
     p.add_argument("--repeat", metavar="BAG", help="repeat the run recorded in BAG (its "
                    "scenario, preset, seed and every parameter); other run options are ignored")
+    p.add_argument("--drop-samples", metavar="SPEC", default="",
+                   help="drop measured samples as a late real-time run does: T:MS[,T:MS...] "
+                   "(gap start T in s, length MS in ms; e.g. 0.163:2,1.0:21). The plant "
+                   "runs on; estimators and controller see no sample in a gap")
     p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"))
     p.add_argument("--no-compress", action="store_true", help="write without zstd")
     example(p, "twomass simulate --scenario closed_loop --plant rig --feedback true --out run1",
@@ -84,5 +94,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
             "--out run2",
             "twomass simulate --scenario rig_02 --feedback nn_ff_opt --set controller.w0=45 "
             "--out run6",
-            "twomass simulate --repeat run1 --out run1_again")
+            "twomass simulate --repeat run1 --out run1_again",
+            "twomass simulate --feedback kalman --estimators kalman --drop-samples "
+            "0.163:2,1.0:21 --out run7")
     p.set_defaults(func=_run)

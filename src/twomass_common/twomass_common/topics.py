@@ -17,6 +17,7 @@ __all__ = [
     "COMMAND_NAMES",
     "DIAGNOSTICS",
     "ESTIMATE_NAMES",
+    "ESTIMATE_NOT_VALID",
     "ESTIMATE_PREFIX",
     "EVENTS",
     "JOINT_STATE",
@@ -30,8 +31,10 @@ __all__ = [
     "STATE",
     "STATE_NAMES",
     "STRING",
+    "estimate_frame",
     "estimate_topic",
     "estimator_of",
+    "split_estimate_frame",
 ]
 
 JOINT_STATE: Final = "sensor_msgs/msg/JointState"
@@ -54,6 +57,10 @@ COMMAND_NAMES: Final = ("me_ref", "w2_fb", "ms_fb")
 # Published by each estimator on its own topic.
 ESTIMATE_PREFIX: Final = "/twomass/estimate/"
 ESTIMATE_NAMES: Final = ("w2", "ms")
+# Suffix of an estimate's header.frame_id while the estimate is not valid (re-started
+# after a gap too long to bridge, not yet settled): never fed back. A valid estimate's
+# frame_id is as it always was ("" or the configuration number).
+ESTIMATE_NOT_VALID: Final = "~not_valid"
 # One std_msgs/String with the JSON record of what made the run.
 RUN_INFO: Final = "/twomass/run_info"
 # std_msgs/String, one JSON record per event of the run (a change of feedback source).
@@ -72,6 +79,18 @@ LAUNCH_HOSTS: Final = "/twomass/launch/hosts"
 def estimate_topic(name: str) -> str:
     """Topic of the estimator called ``name``."""
     return ESTIMATE_PREFIX + name
+
+
+def estimate_frame(model: str, valid: bool) -> str:
+    """The frame_id of an estimate of configuration ``model`` ("" for the first)."""
+    return model if valid else model + ESTIMATE_NOT_VALID
+
+
+def split_estimate_frame(frame_id: str) -> tuple[str, bool]:
+    """(configuration, valid) of an estimate's frame_id (``estimate_frame`` inverted)."""
+    if frame_id.endswith(ESTIMATE_NOT_VALID):
+        return frame_id[:-len(ESTIMATE_NOT_VALID)], False
+    return frame_id, True
 
 
 def estimator_of(topic: str) -> str | None:

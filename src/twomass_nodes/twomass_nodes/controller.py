@@ -168,13 +168,17 @@ class ControllerNode(SampleNode):
 
         def on_feedback(raw: bytes) -> None:
             # Which slot the reader serves now: a pending source becomes the one in use.
+            # An estimate's frame_id says its model and whether it is valid; the
+            # validity travels with the value (a third element) to the switch.
             if self._readers.get("fb") is reader:
                 t, v = reader.read(raw)
-                self.switch.received(reader.frame_id)
-                self.join.offer("fb", t, v)
+                model, ok = topics.split_estimate_frame(reader.frame_id)
+                self.switch.received(model)
+                self.join.offer("fb", t, (*v, 1.0 if ok else 0.0))
             elif self._readers.get("next") is reader:
                 t, v = reader.read(raw)
-                self.join.offer("next", t, v)
+                ok = topics.split_estimate_frame(reader.frame_id)[1]
+                self.join.offer("next", t, (*v, 1.0 if ok else 0.0))
             # else: queued for a source swapped away from, not this source's value
 
         self._subs[slot] = self.raw_subscription(reader.topic, on_feedback)
@@ -237,9 +241,9 @@ class ControllerNode(SampleNode):
         (w_ref,), (w1,) = v["ref"], v["w1"]
         fb, nxt = v.get("fb"), v.get("next")
         nxt_reader = self._readers.get("next")
-        res = self.switch.step(t, w_ref, w1, None if fb is None else Sample(fb),
-                               None if nxt is None else Sample(nxt),
-                               nxt_reader.frame_id if nxt_reader is not None else "")
+        res = self.switch.step(t, w_ref, w1, _sample(fb), _sample(nxt),
+                               topics.split_estimate_frame(nxt_reader.frame_id)[0]
+                               if nxt_reader is not None else "")
         if res.event is not None:
             self._switched(res.event)
         if not math.isfinite(res.me_ref):
@@ -317,6 +321,13 @@ class ControllerNode(SampleNode):
         if nxt is not None and meas[0] - nxt[0] <= self.switch.timeout * 1e9:
             values["next"] = nxt[1]
         self._step(meas[0], values)
+
+
+def _sample(v: Values | None) -> Sample | None:
+    """A source's (w2, ms[, valid]) as the switch takes it."""
+    if v is None:
+        return None
+    return Sample((v[0], v[1]), len(v) < 3 or v[2] > 0.5)
 
 
 def main() -> None:

@@ -44,7 +44,7 @@ from twomass_common import topics
 from twomass_common.config import to_dict
 from twomass_common.errors import ConfigError, TwomassError
 from twomass_estimators import registry
-from twomass_estimators.base import Estimator
+from twomass_estimators.base import Estimator, Stepper
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
 from twomass_nodes.params import ConfigParameters, declare_value
@@ -98,14 +98,20 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self.set_period(float(Ts))
         self.topic = topics.estimate_topic(self.kind)
         self.est: Estimator | None = None
+        self._stepper: Stepper | None = None  # the estimator, told of missed samples
+        self._last_t: int | None = None  # stamp of the last sample stepped on [ns]
         self.generation = 0  # configurations so far; 1 is the first
         self.samples = 0  # estimates published
         self.last_error = ""
         self._publisher: Publisher | None = None  # created at the first activate
         self._pub: Publisher | None = None  # the publisher while active, else None
         self._codec = JointStateCodec(topics.ESTIMATE_NAMES)
+        self._frame = ""
+        self._codec_not_valid = JointStateCodec(topics.ESTIMATE_NAMES,
+                                                topics.estimate_frame("", False))
         self._history: deque[tuple[int, float, float]] = deque(maxlen=HISTORY)
-        self._latest: tuple[int, float, float] | None = None  # (t, w2, ms) not published
+        # (t, w2, ms, valid) not published yet
+        self._latest: tuple[int, float, float, bool] | None = None
         self._published_t = -1
         self._rt_used = -1  # real time: stamp of the last measurement stepped on
         self._meas = JointStateReader(("w1", "me"), topics.MEASUREMENT)
@@ -143,11 +149,14 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
                     is not None:
                 options = {}  # an observer's parameter file brings its own settings
             est = registry.create(self.kind, preset=self.preset, model=model, **options)
-            est.reset()
+            stepper = Stepper(est)
+            stepper.reset()
             latest = None
+            last_t = None
             for t, w1, me in self._history:
-                w2, ms = est.step(w1, me)
-                latest = (t, w2, ms)
+                w2, ms, ok = stepper.step(w1, me, self._missed(last_t, t))
+                last_t = t
+                latest = (t, w2, ms, ok)
         except TwomassError as exc:
             self.last_error = str(exc)
             if not self._autostarting:  # at start-up the node's one error line says it
@@ -158,12 +167,16 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
             self.get_logger().error(f"configure failed:\n{traceback.format_exc()}")
             return TransitionCallbackReturn.FAILURE
         self.est = est
+        self._stepper = stepper
+        self._last_t = last_t
         self.generation += 1
         self.last_error = ""
         # Estimates of a second model carry its generation, so the controller can tell a
         # new model from a step of the old one (and absorb it: bumpless).
-        self._codec = JointStateCodec(topics.ESTIMATE_NAMES,
-                                      "" if self.generation == 1 else str(self.generation))
+        self._frame = "" if self.generation == 1 else str(self.generation)
+        self._codec = JointStateCodec(topics.ESTIMATE_NAMES, self._frame)
+        self._codec_not_valid = JointStateCodec(
+            topics.ESTIMATE_NAMES, topics.estimate_frame(self._frame, False))
         if latest is not None and latest[0] > self._published_t:
             self._latest = latest
         if self.generation > 1 or self._history:
@@ -190,6 +203,7 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Drop the estimator."""
         self.est = None
+        self._stepper = None
         self._latest = None
         return TransitionCallbackReturn.SUCCESS
 
@@ -216,27 +230,39 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
 
     # -- stepping ---------------------------------------------------------------------
 
-    def _publish(self, t: int, w2: float, ms: float) -> None:
+    def _missed(self, last_t: int | None, t: int) -> int:
+        """Periods missed between two measured samples, from their stamps (real time)."""
+        if last_t is None:
+            return 0
+        return max(0, round((t - last_t) / self.Ts_ns) - 1)
+
+    def _publish(self, t: int, w2: float, ms: float, valid: bool = True) -> None:
         if self._pub is None:
-            self._latest = (t, w2, ms)
+            self._latest = (t, w2, ms, valid)
             return
-        self._pub.publish(self._codec.encode_one(t, (w2, ms)))  # type: ignore[arg-type]
+        codec = self._codec if valid else self._codec_not_valid
+        self._pub.publish(codec.encode_one(t, (w2, ms)))  # type: ignore[arg-type]
         self._published_t = t
         self._latest = None
         self.samples += 1
 
     def _step(self, t: int, v: dict[str, Values]) -> bool:
-        """One estimator step; a non-finite estimate ends the node instead of spreading."""
+        """One estimator step; a non-finite estimate ends the node instead of spreading.
+
+        The gap since the last sample stepped on (a late plant, a late tick) is told
+        to the estimator first; a not-valid estimate goes out marked in its frame_id.
+        """
         w1, me = v["meas"]
         self._history.append((t, w1, me))
-        if self.est is None:
+        if self._stepper is None:
             return True
-        w2, ms = self.est.step(w1, me)
+        w2, ms, ok = self._stepper.step(w1, me, self._missed(self._last_t, t))
+        self._last_t = t
         if not (math.isfinite(w2) and math.isfinite(ms)):
             self.finish(1, f"estimator {self.kind!r} returned a non-finite estimate "
                         f"at t = {t / 1e9:.4f} s")
             return False
-        self._publish(t, w2, ms)
+        self._publish(t, w2, ms, ok)
         return True
 
     def _on_measurement(self, raw: bytes) -> None:

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from twomass_estimators.base import MAX_GAP, SETTLE
 from twomass_estimators.neural.arch import Layers, forward, stack
 from twomass_estimators.neural.features import InputDesign, InputStream
 from twomass_estimators.neural.modelfile import NeuralModel
@@ -55,16 +56,62 @@ class NeuralEstimator:
         self._push = [s.push_raw for s in self._streams]
         self._net = self._nets[0]
         self._push0 = self._push[0]
+        self.max_gap = MAX_GAP  # periods bridged at most
+        self.settle = SETTLE  # samples not valid after a re-initialisation
+        self._held: tuple[float, float] | None = None  # last finite (w1, me)
+        self._unsettled = 0
+        self._pending = 0  # missed samples to fill before the next one
 
     def reset(self) -> None:
         """Forget the history: the next step is sample 0 of a new run."""
         for s in self._streams:
             s.reset()
+        self._held = None
+        self._unsettled = 0
+        self._pending = 0
+
+    def _fill(self, w1: float, me: float) -> None:
+        """Push the missed samples, on the line from the held sample to this one."""
+        n, self._pending = self._pending, 0
+        assert self._held is not None
+        w1a, mea = self._held
+        for j in range(1, n + 1):
+            f = j / (n + 1)
+            for push in self._push:
+                push(w1a + f * (w1 - w1a), mea + f * (me - mea))
+
+    @property
+    def valid(self) -> bool:
+        """Whether the newest estimate may be fed back (settled since a re-initialisation)."""
+        return self._unsettled == 0
+
+    def bridge(self, n: int) -> bool:
+        """n periods were missed before the next sample: the windows are filled.
+
+        Every input stream (delay line or Laguerre filter bank) takes n samples on the
+        straight line from the held (last) sample to the next one, pushed when that
+        sample arrives, so the windows keep one spacing. A gap longer than ``max_gap``
+        re-initialises instead (False): the next sample is sample 0 of the windows, and
+        the estimate is not valid for ``settle`` samples.
+        """
+        if n <= 0:
+            return True
+        if n > self.max_gap or self._held is None:
+            self.reset()
+            self._unsettled = self.settle
+            return False
+        self._pending = n
+        return True
 
     def step(self, w1: float, me: float) -> tuple[float, float]:
         """Return (w2_hat, ms_hat) [p.u.]; a non-finite input gives NaN, history kept."""
         if not (math.isfinite(w1) and math.isfinite(me)):
             return math.nan, math.nan
+        if self._pending:
+            self._fill(w1, me)
+        self._held = (w1, me)
+        if self._unsettled:
+            self._unsettled -= 1
         if self._shared:
             w2_hat, ms_hat = forward(self._net, self._push0(w1, me)).tolist()
             return w2_hat, ms_hat

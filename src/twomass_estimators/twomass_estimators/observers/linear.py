@@ -10,6 +10,7 @@ import numpy as np
 
 from twomass_common.config import param, validate
 from twomass_common.errors import ConfigError
+from twomass_estimators.base import MAX_GAP, SETTLE
 from twomass_estimators.observers.model import (
     DISCRETISATIONS,
     N_X,
@@ -82,11 +83,19 @@ class LinearObserver:
     friction at w1, the torque of the period before equal to me. At standstill that is
     the rest state; joined while the drive runs, it is the nearest state one sample can
     tell. ``set_state`` cancels it (a start chosen by the caller).
+
+    Missed samples (``bridge``): up to ``max_gap`` periods are predicted through with
+    the held input (the last measured torque, less the friction), without correction;
+    a longer gap re-initialises from the next sample (as ``start_from_first_sample``
+    does, whatever that is set to), which is then not ``valid`` for
+    ``settle`` samples.
     """
 
     name = "linear_observer"
     connections: int | None = None
     start_from_first_sample = False
+    max_gap = 4 * MAX_GAP  # periods bridged at most: a model predicts further than a window
+    settle = SETTLE  # samples not valid after a re-initialisation
 
     def __init__(self, cfg: ModelConfig) -> None:
         """Sample the model of ``cfg``."""
@@ -96,6 +105,7 @@ class LinearObserver:
         self.rejected = 0
         self._me_prev = 0.0  # p.u., last finite measured torque
         self._first = False  # the next sample sets the state (start_from_first_sample)
+        self._unsettled = 0  # samples still to go before the estimate is valid again
 
     def reset(self) -> None:
         """Back to rest: zero state, zero torque history, no rejected samples."""
@@ -103,6 +113,35 @@ class LinearObserver:
         self._me_prev = 0.0  # p.u., last finite measured torque
         self.set_state(np.zeros(N_X))
         self._first = self.start_from_first_sample
+        self._unsettled = 0
+
+    @property
+    def valid(self) -> bool:
+        """Whether the newest estimate may be fed back (settled since a re-initialisation)."""
+        return self._unsettled == 0
+
+    def bridge(self, n: int) -> bool:
+        """n periods were missed before the next sample: predict through them, held input.
+
+        A gap longer than ``max_gap`` re-initialises instead (False): the next sample
+        starts the filter again, and the estimate is not valid for ``settle`` samples.
+        """
+        if n <= 0:
+            return True
+        if n > self.max_gap:
+            self.reset()
+            # From the next sample, as a start from the first sample does: the drive
+            # runs, and a zero state would be far off.
+            self._first = True
+            self._unsettled = self.settle
+            return False
+        me = self._me_prev
+        for _ in range(n):
+            u = me
+            if self.mf1_c or self.mf1_v:
+                u -= self.friction(float(self.x[0]))
+            self._predict(u)
+        return True
 
     def friction(self, w1: float) -> float:
         """Motor friction torque at speed w1 [p.u.] as the input compensates it."""
@@ -133,6 +172,8 @@ class LinearObserver:
     def step(self, w1: float, me: float) -> tuple[float, float]:
         """Return (w2_hat, ms_hat) [p.u.] after the measurements of sample k."""
         bad = False
+        if self._unsettled:
+            self._unsettled -= 1
         if not math.isfinite(me):
             me, bad = self._me_prev, True
         if self._first and math.isfinite(w1):
