@@ -35,7 +35,7 @@ def test_parse_drops_refuses_bad_spec(spec: str) -> None:
 def test_drop_mask_marks_the_gap_samples() -> None:
     """A 21 ms gap at 1 s drops samples 1000..1020; sample 0 is never dropped."""
     m = drop_mask([(1.0, 21.0), (0.0, 3.0)], 2000, TS)
-    assert np.flatnonzero(m).tolist() == [1, 2] + list(range(1000, 1021))
+    assert np.flatnonzero(m).tolist() == [1, 2, *range(1000, 1021)]
 
 
 def _errors(feedback: str, ests: tuple[str, ...]):  # type: ignore[no-untyped-def]
@@ -64,18 +64,15 @@ def test_every_estimator_survives_gaps_alongside_true_feedback() -> None:
     r = _errors("true", SHIPPED)
     for name in SHIPPED:
         _check(r, name)
-    # Only a gap past an estimator's bound re-initialises it: the networks and the
-    # Luenberger observer at 100 ms; the Kalman filters predict through it.
+    # Only a gap past an estimator's bound leaves it not valid a while: the networks
+    # re-start after 100 ms; the observers predict through it, the Luenberger observer
+    # not trusted until its corrections have pulled it back in.
     lost = {n: int((~r.valid[n] & r.delivered).sum()) for n in SHIPPED}
     assert lost["kalman"] == lost["kalman_adaptive"] == 0, lost
     assert all(0 < lost[n] <= 120 for n in SHIPPED if not n.startswith("kalman")), lost
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(
-        strict=True, reason="the last valid feedback, held over the re-start after the "
-        "100 ms gap, is stale during the ramp: |me_ref| 1.54 p.u. against 1.03"))
-    if n == "luenberger" else n for n in SHIPPED])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_every_estimator_survives_gaps_fed_back(name: str) -> None:
     """Fed back through the same gaps, the bounds hold and me_ref stays sane."""
     r = _errors(name, (name,))

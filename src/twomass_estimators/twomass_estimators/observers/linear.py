@@ -85,7 +85,8 @@ class LinearObserver:
     tell. ``set_state`` cancels it (a start chosen by the caller).
 
     Missed samples (``bridge``): up to ``max_gap`` periods are predicted through with
-    the held input (the last measured torque, less the friction), without correction;
+    the held input (the last measured torque, less the friction), without correction
+    (past ``trust_gap`` periods the estimate is then not valid for ``settle`` samples);
     a longer gap re-initialises from the next sample (as ``start_from_first_sample``
     does, whatever that is set to), which is then not ``valid`` for
     ``settle`` samples.
@@ -95,6 +96,7 @@ class LinearObserver:
     connections: int | None = None
     start_from_first_sample = False
     max_gap = 4 * MAX_GAP  # periods bridged at most: a model predicts further than a window
+    trust_gap = 4 * MAX_GAP  # a longer bridged gap leaves the estimate not valid a while
     settle = SETTLE  # samples not valid after a re-initialisation
 
     def __init__(self, cfg: ModelConfig) -> None:
@@ -123,8 +125,9 @@ class LinearObserver:
     def bridge(self, n: int) -> bool:
         """n periods were missed before the next sample: predict through them, held input.
 
-        A gap longer than ``max_gap`` re-initialises instead (False): the next sample
-        starts the filter again, and the estimate is not valid for ``settle`` samples.
+        A gap longer than ``trust_gap`` leaves the estimate not valid for ``settle``
+        samples; one longer than ``max_gap`` re-initialises instead (False): the next
+        sample starts the filter again, not valid for ``settle`` samples either.
         """
         if n <= 0:
             return True
@@ -141,6 +144,8 @@ class LinearObserver:
             if self.mf1_c or self.mf1_v:
                 u -= self.friction(float(self.x[0]))
             self._predict(u)
+        if n > self.trust_gap:
+            self._unsettled = self.settle  # until the corrections have pulled it back in
         return True
 
     def friction(self, w1: float) -> float:

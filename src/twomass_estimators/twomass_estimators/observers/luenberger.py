@@ -18,7 +18,7 @@ from scipy.signal import place_poles
 
 from twomass_common.config import param
 from twomass_common.errors import ConfigError
-from twomass_estimators.base import MAX_GAP, SETTLE
+from twomass_estimators.base import MAX_GAP
 from twomass_estimators.observers.linear import LinearObserver, ModelConfig
 from twomass_estimators.observers.model import N_X, StateSpace
 
@@ -56,10 +56,9 @@ class LuenbergerEstimator(LinearObserver):
     """The classical observer baseline as an ``Estimator``."""
 
     name = "luenberger"
-    # Without a covariance the observer cannot weigh a long open-loop prediction: past
-    # 50 missed periods it re-starts, and its fixed poles need longer to settle.
-    max_gap = MAX_GAP
-    settle = 3 * SETTLE
+    # Without a covariance the observer cannot weigh a long open-loop prediction: its
+    # fixed gain throws the first corrections after one past 50 missed periods.
+    trust_gap = MAX_GAP
 
     def __init__(self, cfg: LuenbergerConfig | None = None) -> None:
         """Place the observer poles of ``cfg`` on its model."""
