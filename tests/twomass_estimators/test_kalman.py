@@ -202,3 +202,29 @@ def test_bench_estimators_writes_the_per_sample_times(tmp_path: Path) -> None:
     assert "kalman/this" in proc.stdout
     bad = run_cli("bench", "estimators", "--estimators", "nope", "--samples", "300")
     assert bad.returncode == 2 and "unknown estimator 'nope'" in bad.stderr
+
+
+def test_bridge_predicts_through_a_gap_and_stays_valid() -> None:
+    """A bridged gap is n predictions with the held input; the estimate stays valid."""
+    from twomass_estimators.observers.kalman import KalmanEstimator as _K
+
+    a, b = _K(), _K()
+    for e in (a, b):
+        e.step(0.1, 0.05)
+    me = b._me_prev
+    assert b.bridge(5) and b.valid
+    for _ in range(5):
+        a._predict(me - a.friction(float(a.x[0])))
+    assert (a.x == b.x).all()
+
+
+def test_gap_past_the_bound_restarts_not_valid_until_settled() -> None:
+    """Past max_gap the filter re-starts from the next sample, not valid for ``settle``."""
+    from twomass_estimators.observers.kalman import KalmanEstimator as _K
+
+    e = _K()
+    e.step(0.1, 0.05)
+    assert not e.bridge(e.max_gap + 1) and not e.valid
+    for _ in range(e.settle):
+        e.step(0.2, 0.05)
+    assert e.valid

@@ -63,3 +63,19 @@ def test_inference_path_imports_no_torch() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_bridge_fills_the_windows_on_a_line() -> None:
+    """A bridged gap pushes the missed samples between the held sample and the next."""
+    from twomass_estimators.neural.register import create
+
+    a, b = create("nn_ff_opt"), create("nn_ff_opt")
+    for e in (a, b):
+        e.reset()
+        e.step(0.1, 0.2)
+    for w1, me in ((0.125, 0.225), (0.15, 0.25), (0.175, 0.275)):
+        a.step(w1, me)
+    assert b.bridge(3) and b.valid
+    # Equal up to the rounding of the interpolated samples.
+    assert np.allclose(a.step(0.2, 0.3), b.step(0.2, 0.3), rtol=0, atol=1e-12)
+    assert not b.bridge(b.max_gap + 1) and not b.valid
