@@ -28,9 +28,10 @@ services:
   plant:
     <<: *node
     # Waits with running = false until the launch service sets it; ends after the run.
+    # recorder_window: the recorder is part of the lockstep loop, the plant waits for it.
     command: [twomass-plant, --ros-args, -r, "__node:=plant",
               -p, "scenario:=closed_loop", -p, "preset:=rig", -p, "mode:=lockstep",
-              -p, "rate:=0.0", -p, "keep_running:=false"]
+              -p, "rate:=0.0", -p, "keep_running:=false", -p, "recorder_window:=400"]
 
   reference:
     <<: *node

@@ -6,13 +6,14 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from tests.conftest import run_cli
+from tests.conftest import BIN, run_cli
 from twomass_bags.bagio import read_events, read_run
 from twomass_common import topics
 from twomass_testing import GraphProcess, RosClient
@@ -163,3 +164,47 @@ def test_start_reload_stop_on_a_running_graph(mode: str, launch_graph: Any,
     run = read_run(bag)
     rec = run.topic(topics.estimate_topic("luenberger"))
     assert len(rec) > 0 and (np.diff(rec.t_ns) > 0).all()
+
+
+def test_use_of_a_source_that_fails_at_once_is_reported_as_a_fall_back(
+        launch_graph: Any, ros_client: RosClient, tmp_path: Path) -> None:
+    """A source that is fed back for a few samples and then only marks its estimates not
+    valid: the controller falls back within its feedback timeout, and ``twomass use``
+    says so (exit 2, both stamps), not that the source is in use."""
+    from rclpy.qos import QoSProfile
+    from sensor_msgs.msg import JointState
+
+    from twomass_nodes.qos import SAMPLE_QOS
+
+    scen = tmp_path / "long.yaml"
+    scen.write_text(LONG.format(duration=30.0))  # the test stops it long before
+    launch_graph("--scenario", str(scen), "--plant", "clean", "--mode", "realtime",
+                 "--keep-running")
+    assert ros_client.set_parameters("/controller", {"feedback_timeout": 0.02}) == [(True, "")]
+    node = ros_client.node
+    pub = node.create_publisher(JointState, topics.estimate_topic("flaky"), SAMPLE_QOS)
+    fed_back: list[bool] = []
+
+    def on_measurement(m: Any) -> None:  # an estimate per sample, at its stamp
+        est = JointState()
+        est.header.stamp = m.header.stamp
+        est.header.frame_id = topics.estimate_frame("flaky", valid=not fed_back)
+        est.name = list(topics.ESTIMATE_NAMES)
+        est.position = [0.0, 0.0]
+        pub.publish(est)
+
+    def on_command(m: Any) -> None:
+        if m.header.frame_id == "flaky" and not fed_back:
+            fed_back.append(True)
+
+    node.create_subscription(JointState, topics.MEASUREMENT, on_measurement,
+                             QoSProfile(depth=1000))
+    node.create_subscription(JointState, topics.COMMAND, on_command, QoSProfile(depth=1000))
+    ros_client.spin(1.0)  # the controller discovers the publisher
+    proc = subprocess.Popen([str(BIN / "twomass"), "use", "flaky"], text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    ros_client.spin_until(lambda: proc.poll() is not None, 60.0, "twomass use to end")
+    out, err = proc.communicate()
+    assert fed_back, "the controller never fed the source back"
+    assert proc.returncode == 2, (out, err)
+    assert "fed flaky back from t = " in err and "but fell back to none at t = " in err, err

@@ -185,3 +185,30 @@ def test_samples_a_stopped_recorder_missed_in_real_time_are_counted(
     info = json.loads(run_cli("bag", "info", str(bag), "--json", check=True).stdout)
     assert info["missed"] and all(n > 0 for n in info["missed"].values()), info["missed"]
     assert set(info["missed"]) <= {t["name"] for t in info["topics"]}
+
+
+def test_a_recording_that_joins_a_running_graph_owes_only_what_came_after(
+        launch_graph: Any, ros_env: dict[str, str], tmp_path: Path) -> None:
+    """`bag record` started 2 s into a real-time run and stopped with SIGINT: what the
+    nodes published before it joined is not counted as missed (exit 0, nothing listed)."""
+    scen = tmp_path / "long.yaml"
+    scen.write_text("name: long\nduration: 60.0\nw_ref: {interp: step, points: "
+                    "[[0.0, 0.0], [0.2, 0.3]]}\nmL: {interp: step, points: [[0.0, 0.0]]}\n")
+    launch_graph("--scenario", str(scen), "--plant", "clean", "--mode", "realtime",
+                 "--keep-running")
+    time.sleep(2.0)
+    out = tmp_path / "joined.bag"
+    rec = _start_recorder(out, ros_env)
+    try:
+        _wait_subscribed(rec, 4)
+        time.sleep(3.0)  # at least two diagnostics rounds (1 s each)
+        rec.send_signal(signal.SIGINT)
+        _, err = rec.communicate(timeout=30)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+    assert rec.returncode == 0, err
+    info = json.loads(run_cli("bag", "info", str(out), "--json", check=True).stdout)
+    assert not info.get("missed"), info["missed"]
+    counts = {t["name"]: t["count"] for t in info["topics"]}
+    assert counts[topics.MEASUREMENT] > 1000, counts  # about 3 s at 1 kHz

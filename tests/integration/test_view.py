@@ -197,9 +197,10 @@ def test_launch_view_forwards_the_bags_messages(view_env: dict[str, str],
     reader = open_reader(bag)
     try:
         in_bag: dict[str, dict[int, bytes]] = {n: {} for n in wanted}
+        stores = {n: _typestore_from(client.channels[n]) for n in wanted}  # one each: slow
         for conn, _t, raw in reader.messages(
                 connections=[c for c in reader.connections if c.topic in wanted]):
-            in_bag[conn.topic][_stamp(_typestore_from(client.channels[conn.topic])
+            in_bag[conn.topic][_stamp(stores[conn.topic]
                                       .deserialize_cdr(bytes(raw), JOINT_STATE))] = bytes(raw)
     finally:
         reader.close()

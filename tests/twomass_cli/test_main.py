@@ -15,7 +15,8 @@ def test_missing_torch_is_one_line(monkeypatch: pytest.MonkeyPatch,
                                    capsys: pytest.CaptureFixture[str]) -> None:
     """After `make demo` only (no torch), a torch command ends in one line naming the fix."""
     monkeypatch.setitem(sys.modules, "torch", None)  # import torch: ModuleNotFoundError
-    parsed = argparse.Namespace(func=lambda _args: importlib.import_module("torch"))
+    parsed = argparse.Namespace(command="train",
+                                func=lambda _args: importlib.import_module("torch"))
     monkeypatch.setattr(argparse.ArgumentParser, "parse_args",
                         lambda self, argv=None: parsed)
     assert main([]) == 1

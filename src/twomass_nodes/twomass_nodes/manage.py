@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,11 @@ __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "f
 SERVICE_WAIT = 5.0  # s for a node's services to appear and answer
 USE_SETTLE = 0.3  # s `use` watches the commands after the switch for a fall-back
 LIVENESS_WAIT = 2.0  # s for a node seen in discovery to answer before it counts as gone
+# A fresh process learns the graph over several discovery rounds: a node can be seen
+# before its services are. A listing waits until the graph it sees stays the same this
+# long (at most DISCOVERY_MAX), so it does not miss a node that has been up for a while.
+DISCOVERY_QUIET = 0.3  # s
+DISCOVERY_MAX = 3.0  # s
 STARTUP_NICE = 10  # niceness of a started node until its first estimate
 
 
@@ -99,6 +105,32 @@ def controller_fqn(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> s
     return sorted(names)[0]
 
 
+def _graph_seen(node: Node) -> tuple[object, ...]:
+    """What discovery shows now: every node with its services, and every topic."""
+    nodes = []
+    for name, ns in sorted(node.get_node_names_and_namespaces()):
+        try:
+            services = sorted(s for s, _ in node.get_service_names_and_types_by_node(name, ns))
+        except Exception:  # gone between the two calls
+            services = []
+        nodes.append((name, ns, tuple(services)))
+    return tuple(nodes), tuple(sorted(t for t, _ in node.get_topic_names_and_types()))
+
+
+def settle_discovery(node: Node, ex: Executor) -> None:
+    """Spin until discovery shows the same graph for ``DISCOVERY_QUIET`` s."""
+    last, since = _graph_seen(node), time.monotonic()
+
+    def quiet() -> bool:
+        nonlocal last, since
+        now = _graph_seen(node)
+        if now != last:
+            last, since = now, time.monotonic()
+        return time.monotonic() - since >= DISCOVERY_QUIET
+
+    spin_until(ex, quiet, DISCOVERY_MAX)
+
+
 def _managed_nodes(node: Node) -> list[str]:
     """Nodes that offer ``~/describe`` (twomass estimator nodes)."""
     out = []
@@ -136,6 +168,7 @@ def answers(node: Node, ex: Executor, fqn: str, timeout: float = LIVENESS_WAIT) 
 def describe_all(node: Node, ex: Executor) -> list[EstimatorInfo]:
     """Every estimator of the running graph, and any other publisher of an estimate."""
     ctrl = controller_fqn(node, ex)
+    settle_discovery(node, ex)
     feedback = str(get_parameters(node, ex, ctrl, ["feedback"])["feedback"])
     out: list[EstimatorInfo] = []
     seen: set[str] = set()

@@ -13,6 +13,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
 
 from twomass_common.errors import ConfigError
+from twomass_common.loading import StrictLoadError, parse_yaml, shorten
 
 __all__ = ["get_parameters", "list_parameters", "parse_value", "set_parameter", "value_text",
            "wait_for"]
@@ -65,13 +66,23 @@ def get_parameters(node: Node, executor: Executor, target: str, names: list[str]
 
 
 def parse_value(text: str, like: Any) -> Any:
-    """A command-line value as YAML, converted to the type of the current value ``like``."""
+    """A command-line value as YAML, converted to the type of the current value ``like``.
+
+    The strict loader, as for every file: an alias bomb or a huge integer is refused in one
+    line, not expanded; text that is no YAML at all is taken as a string.
+    """
     try:
-        value = yaml.safe_load(text)
+        value = parse_yaml(text)
+    except StrictLoadError as exc:
+        raise ConfigError(f"parameter value {shorten(text)}: {exc}") from None
     except yaml.YAMLError:
         value = text
     if value is None:
         value = text
+    if isinstance(value, int) and not isinstance(value, bool) and \
+            not -2**63 <= value < 2**63:
+        raise ConfigError(f"parameter value {shorten(text)}: integer out of the 64-bit "
+                          "range a ROS parameter holds")
     if isinstance(like, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if isinstance(like, str) and not isinstance(value, str):

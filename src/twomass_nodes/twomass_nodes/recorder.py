@@ -58,6 +58,7 @@ _SKIPPED = ("/rosout", "/parameter_events", topics.RECORDED)
 # Measurements between two progress reports in lockstep: often enough for the plant's
 # window (RECORDER_WINDOW samples), rare enough to cost nothing.
 PROGRESS_EVERY = 50
+DRAIN_GRACE = 1.0  # s a stopped recording waits for samples counted as published
 _DEPTH = 1000  # messages a subscription may queue while the bag flushes
 # Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
 _STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
@@ -128,6 +129,12 @@ class RecorderNode(Node):
         self.failure = ""
         self._stopping = False
         self.published: dict[str, int] = {}  # real time: samples published, per topic
+        # What was published, and what the bag held, when the count of a topic was first
+        # seen with a sample of it in the bag: a recording that joins a running graph
+        # (``bag record``) owes only what was published after that. One the launcher
+        # started (run_id set) was up before the run and owes everything.
+        self._published_base: dict[str, tuple[int, int]] = {}
+        self._counts_frozen = False
         if not output:
             raise BagError("recorder: parameter 'output' is empty (expected a new bag folder)")
         self.wanted = [self._full_topic_name(t) for t in wanted if t]
@@ -156,6 +163,11 @@ class RecorderNode(Node):
         why = ""
         try:
             spin_until(executor, lambda: self._stopping or bool(self.failure), math.inf)
+            if not self.failure and self.missed():
+                # Stopped while the graph runs: samples counted as published may still be
+                # on their way. The counts stay as they are; what is owed has a moment.
+                self._counts_frozen = True
+                spin_until(executor, lambda: not self.missed(), DRAIN_GRACE)
             why = self.failure
         except TwomassError as exc:
             why = str(exc)  # a failed disk: what came before it stays in the bag
@@ -303,6 +315,8 @@ class RecorderNode(Node):
 
     def _note_published(self, raw: bytes) -> None:
         """Real time: the sample counts the nodes report publishing (``published TOPIC``)."""
+        if self._counts_frozen:
+            return
         try:
             msg = deserialize_message(raw, DiagnosticArray)
         except Exception:  # a foreign node's malformed message: not ours to judge
@@ -311,13 +325,24 @@ class RecorderNode(Node):
             for kv in st.values:
                 if kv.key.startswith(PUBLISHED) and kv.value.isdigit():
                     t = kv.key[len(PUBLISHED):]
-                    self.published[t] = max(self.published.get(t, 0), int(kv.value))
+                    n = int(kv.value)
+                    if t not in self._published_base:
+                        have = self.bag.counts.get(t, 0)
+                        if self.run_id:
+                            self._published_base[t] = (0, 0)
+                        elif have:  # joined: count from a sample the bag holds
+                            self._published_base[t] = (n, have)
+                        else:  # not subscribed yet: what it publishes now is not owed
+                            continue
+                    self.published[t] = max(self.published.get(t, 0), n)
 
     def missed(self) -> dict[str, int]:
         """Samples published on a recorded topic that never reached the bag, per topic."""
         counts = self.bag.counts
-        return {t: n - counts.get(t, 0) for t, n in sorted(self.published.items())
-                if t in self._subs and n > counts.get(t, 0)}
+        owed = {t: (n - self._published_base[t][0])
+                - (counts.get(t, 0) - self._published_base[t][1])
+                for t, n in sorted(self.published.items()) if t in self._subs}
+        return {t: n for t, n in owed.items() if n > 0}
 
 
 def _run_id_of(raw: bytes) -> str:

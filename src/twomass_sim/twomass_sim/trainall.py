@@ -21,7 +21,7 @@ from typing import Any
 from twomass_common.errors import ConfigError
 from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural import modelfile
-from twomass_estimators.neural.dataset import load_runs
+from twomass_estimators.neural.dataset import RunArrays, load_runs
 from twomass_estimators.neural.modelfile import NeuralModel
 from twomass_estimators.neural.progress import prune_one, train_one
 from twomass_estimators.neural.prune import PruneConfig
@@ -56,7 +56,7 @@ def simulate_bag(scenario: str, preset: str, out: Path,
     return out
 
 
-def _test_metrics(model: NeuralModel, test_run: Any) -> dict[str, float]:
+def _test_metrics(model: NeuralModel, test_run: RunArrays) -> dict[str, float]:
     X = model.design.features(test_run.w1, test_run.me)
     return eq12(test_run.target(model.target), model.predict(X))
 

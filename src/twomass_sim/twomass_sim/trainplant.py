@@ -76,6 +76,7 @@ def train_for_plant(params_file: str | Path, out: str | Path, *,
     train_bag = _simulate("training", params, bags / "training")
     test_bag = _simulate("testing", params, bags / "testing")
     runs = load_runs([train_bag])
+    test_run = load_runs([test_bag])[0]
     made: dict[tuple[str, str], NeuralModel] = {}
     for recipe in chosen:
         for target in ("w2", "ms"):
@@ -89,7 +90,7 @@ def train_for_plant(params_file: str | Path, out: str | Path, *,
             model.training["preset"] = PRESET
             model.training["name"] = recipe.name
             model.training["plant_file"] = str(params)
-            model.metrics["test"] = {**_test_metrics(model, test_bag),
+            model.metrics["test"] = {**_test_metrics(model, test_run),
                                      "bag": "testing scenario, same plant"}
             made[(recipe.name, target)] = model
             path = d / f"{recipe.name}_{target}.json"
