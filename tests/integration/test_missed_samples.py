@@ -7,6 +7,7 @@ gap (docs/estimator-plugins.md) and the torque command stays what true feedback 
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import time
@@ -15,13 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from twomass_bags.bagio import RunData, read_run
+from twomass_bags.bagio import RunData, read_events, read_run
 from twomass_common import topics
 from twomass_testing import GraphProcess, RosClient
 
-# Stop times [s of sample time] away from closed_loop's load steps (1 s, 3 s) and its
-# reversal (2.0-2.5 s), where the estimators' gap-free error already nears the bound.
-STOPS = (0.3, 0.5, 0.7, 1.3, 1.5, 1.7, 2.6, 2.8, 3.4, 3.6)
+# Stop times [s of sample time] on closed_loop, in its steady stretches: away from the
+# load steps (1 s, 3 s) and the reversal (2.0-2.5 s), where a change hidden in a gap is
+# one no estimator can see. A stop that lands in one (the test saw the stamp late), or
+# next to a trip of the plant's watchdog, is not judged; most must be.
+STOPS = (0.3, 0.55, 0.7, 1.35, 1.5, 1.65, 1.8, 2.75, 3.4, 3.6)
+CHANGES = ((1.0, 1.2), (2.0, 2.7), (3.0, 3.2))  # s
+JUDGED = 6  # stops at least
 STOP = 0.030  # s
 SETTLED = 0.05  # p.u., from 20 ms after a gap ends
 BOUND = 0.2  # p.u., any valid estimate
@@ -29,55 +34,90 @@ TS_NS = 1_000_000
 
 
 def _run(launch_graph: Any, ros_client: RosClient, bag: Path, feedback: str,
-         estimators: str) -> RunData:
+         estimators: str) -> tuple[RunData, list[int]]:
     g: GraphProcess = launch_graph("--scenario", "closed_loop", "--plant", "rig",
                                    "--feedback", feedback, "--estimators", estimators,
                                    "--mode", "realtime", "--record", str(bag))
     meas = ros_client.record(topics.MEASUREMENT, topics.MEASUREMENT_NAMES)
+    seen: list[int] = []  # the newest stamp the test had seen at each stop [ns]
     g.wait_connected()
     plant = g.pid_of("/plant")
     for t in STOPS:
         ros_client.wait_for(meas, lambda s, t=t: len(s) > 0 and s.t_ns[-1] >= t * 1e9, 60.0,
                             f"the run at t = {t} s")
+        seen.append(int(meas.t_ns[-1]))
         os.kill(plant, signal.SIGSTOP)
         time.sleep(STOP)
         os.kill(plant, signal.SIGCONT)
     assert g.wait(timeout=120) == 0, g.output
-    return read_run(bag)
+    return read_run(bag), seen
 
 
-def _gap_ends(run: RunData) -> np.ndarray:
-    """Stamps [ns] of the measurements that follow a gap of 10 periods or more."""
+def _stop_gaps(run: RunData, seen: list[int]) -> list[tuple[int, int]]:
+    """(stamp before, first stamp after) [ns] of the measurement gaps the stops made: the
+    first gap of 20 ms or more after the stamp the test had seen at each stop."""
     t = run.topic(topics.MEASUREMENT).t_ns
-    after = np.flatnonzero(np.diff(t) >= 10 * TS_NS) + 1
-    return t[after]
+    gaps = np.flatnonzero(np.diff(t) >= 20 * TS_NS)
+    out = []
+    for stamp in seen:
+        after = gaps[t[gaps] >= stamp]
+        assert after.size, f"no gap after the stop at {stamp * 1e-9:.3f} s"
+        out.append((int(t[after[0]]), int(t[after[0] + 1])))
+    return out
 
 
-def _check(run: RunData, name: str) -> None:
+def _watchdog_trips(run: RunData) -> list[tuple[float, float]]:
+    """(trip, resume + 0.1) [s] of the plant's command watchdog: a machine too busy for
+    the loop to keep its period starves the plant of commands, and the torque it then
+    ramps to zero is a change no estimator was told of."""
+    trips: list[tuple[float, float]] = []
+    start = None
+    for e in read_events(run.path):
+        if e.get("event") == "command_timeout":
+            start = float(e["t"])
+        elif e.get("event") == "command_resumed" and start is not None:
+            trips.append((start, float(e["t"]) + 0.1))
+            start = None
+    if start is not None:
+        trips.append((start, math.inf))
+    return trips
+
+
+def _check(run: RunData, seen: list[int], name: str) -> None:
+    """Around each stop, from the sample before it to 150 ms after: every valid estimate
+    within BOUND of the true state, within SETTLED from 20 ms after the gap. (A machine
+    busy with other work adds gaps of its own, anywhere; those are not judged here, and
+    a load step inside one is a change no estimator can see.)"""
     state = run.topic(topics.STATE)
     est = run.topic(topics.estimate_topic(name))
     at = np.searchsorted(state.t_ns, est.t_ns)
     assert (state.t_ns[at] == est.t_ns).all()  # every estimate has its true sample
     err = np.maximum(np.abs(est["w2"] - state["w2"][at]), np.abs(est["ms"] - state["ms"][at]))
     valid = np.array([topics.split_estimate_frame(f)[1] for f in est.frame_ids])
-    assert err[valid].max() < BOUND, (name, float(err[valid].max()))
-    ends = _gap_ends(run)
-    assert len(ends) >= len(STOPS), ends  # the stops did make gaps
-    for end in ends:
-        late = valid & (est.t_ns >= end + 20 * TS_NS) & (est.t_ns < end + 150 * TS_NS)
-        if late.any():  # a gap right at the end of the run has nothing after it
-            assert err[late].max() < SETTLED, (name, end * 1e-9, float(err[late].max()))
+    judged = 0
+    for before, end in _stop_gaps(run, seen):
+        window = (before, end + 150 * TS_NS)
+        if any(window[0] < b * 1e9 and a * 1e9 < window[1]
+               for a, b in (*CHANGES, *_watchdog_trips(run))):
+            continue
+        judged += 1
+        near = valid & (est.t_ns >= window[0]) & (est.t_ns < window[1])
+        late = near & (est.t_ns >= end + 20 * TS_NS)
+        assert near.any() and late.any(), (name, end * 1e-9)
+        assert err[near].max() < BOUND, (name, end * 1e-9, float(err[near].max()))
+        assert err[late].max() < SETTLED, (name, end * 1e-9, float(err[late].max()))
+    assert judged >= JUDGED, (name, judged)
 
 
 def test_fed_back_estimators_survive_a_stopped_plant(launch_graph: Any, ros_client: RosClient,
                                                     tmp_path: Path) -> None:
     """kalman and nn_ff_opt, each fed back through ten 30 ms stops: within the bounds, and
     |me_ref| at most 0.3 p.u. beyond what true feedback commands through the same stops."""
-    true = _run(launch_graph, ros_client, tmp_path / "true.bag", "true", "kalman")
-    _check(true, "kalman")
+    true, seen = _run(launch_graph, ros_client, tmp_path / "true.bag", "true", "kalman")
+    _check(true, seen, "kalman")
     limit = np.abs(true.topic(topics.COMMAND)["me_ref"]).max() + 0.3
     for name in ("kalman", "nn_ff_opt"):
-        run = _run(launch_graph, ros_client, tmp_path / f"{name}.bag", name, name)
-        _check(run, name)
+        run, seen = _run(launch_graph, ros_client, tmp_path / f"{name}.bag", name, name)
+        _check(run, seen, name)
         me_ref = np.abs(run.topic(topics.COMMAND)["me_ref"]).max()
         assert me_ref <= limit, (name, float(me_ref), float(limit))

@@ -205,17 +205,43 @@ def test_bench_estimators_writes_the_per_sample_times(tmp_path: Path) -> None:
 
 
 def test_bridge_predicts_through_a_gap_and_stays_valid() -> None:
-    """A bridged gap is n predictions with the held input; the estimate stays valid."""
+    """A bridged gap is n predictions at the next sample; a torque the same after the gap
+    as before it was held all along. The estimate stays valid."""
     from twomass_estimators.observers.kalman import KalmanEstimator as _K
 
     a, b = _K(), _K()
     for e in (a, b):
         e.step(0.1, 0.05)
     me = b._me_prev
+    x = b.x.copy()
     assert b.bridge(5) and b.valid
+    assert (b.x == x).all()  # nothing predicted before the sample after the gap
     for _ in range(5):
         a._predict(me - a.friction(float(a.x[0])))
-    assert (a.x == b.x).all()
+    a.step(0.1, me)
+    b.step(0.1, me)
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-15)
+    assert b.valid
+
+
+def test_bridge_takes_the_torque_loop_to_the_held_command() -> None:
+    """The torques of the missed periods follow a first-order loop (Tm) from the torque
+    before the gap to the command that ends at the torque measured after it."""
+    import math
+
+    from twomass_estimators.observers.kalman import KalmanEstimator as _K
+
+    e = _K()
+    e.step(0.0, 0.0)
+    seen: list[float] = []
+    e._predict = lambda u: seen.append(u)  # type: ignore[method-assign]
+    n, me_ref = 4, 0.8
+    a = math.exp(-e.Ts / e.Tm)
+    e.bridge(n)
+    e._predict_gap(n, me_ref * (1 - a ** (n + 1)))
+    me = [me_ref * (1 - a ** i) for i in range(n + 1)]
+    want = [e.a0 * me[i] + e.a1 * me[i - 1] - e.friction(0.0) for i in range(1, n + 1)]
+    np.testing.assert_allclose(seen, want, rtol=1e-12, atol=1e-15)
 
 
 def test_gap_past_the_bound_restarts_not_valid_until_settled() -> None:

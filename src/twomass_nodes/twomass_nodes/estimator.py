@@ -59,6 +59,7 @@ __all__ = ["HISTORY", "EstimatorNode", "main"]
 # Measurements kept to warm a (re)configured estimator: 2 s at 1 kHz covers the memory
 # of every shipped estimator (the Laguerre filters' ~30 ms, the observers' poles).
 HISTORY = 2000
+RT_INBOX = 1000  # real time: measurements kept between two periods (1 s at 1 kHz)
 RUN_GONE_CHECK = 0.5  # s of wall-clock time between two looks for the run's launcher
 RUN_GONE_LOOKS = 6
 
@@ -117,6 +118,8 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         self._latest: tuple[int, float, float, bool] | None = None
         self._published_t = -1
         self._rt_used = -1  # real time: stamp of the last measurement stepped on
+        # Real time: the measurements received since the last period, oldest first.
+        self._rt_inbox: deque[tuple[int, Values]] = deque(maxlen=RT_INBOX)
         self._meas = JointStateReader(("w1", "me"), topics.MEASUREMENT)
         # A node started while the run goes on joins at the first sample it sees.
         self.join = SampleJoin(self._step, Ts_ns=self.Ts_ns, realtime=self.realtime,
@@ -275,20 +278,26 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         t, v = self._meas.read(raw)
         if self.realtime:
             self.start_realtime()
-        else:
-            self.sample_time(t)
+            self._rt_inbox.append((t, v))
+            return
+        self.sample_time(t)
         self.join.offer("meas", t, v)
 
     def on_tick(self) -> None:
-        """Real-time period: step on the newest measurement, once per measured sample.
+        """Real-time period: step on every measurement received since the last one.
 
-        A period without a new measurement (the plant late) is skipped: stepping the
+        A late period (this node's, not the plant's) steps its backlog in order, so a
+        sample that did arrive is used as measured, not bridged with the held input.
+        A period without a new measurement (the plant late) steps nothing: stepping the
         same sample twice would publish two estimates with one stamp.
         """
-        newest = self.join.newest("meas")
-        if newest is not None and newest[0] > self._rt_used:
-            self._rt_used = newest[0]
-            self._step(newest[0], {"meas": newest[1]})
+        inbox = self._rt_inbox
+        while inbox:
+            t, v = inbox.popleft()
+            if t > self._rt_used:
+                self._rt_used = t
+                if not self._step(t, {"meas": v}):
+                    return
 
     def poll(self) -> None:
         """A node that follows the run ends once the run's launcher is gone."""

@@ -166,9 +166,16 @@ class PlantNode(SampleNode):
         self.watchdog.published(t_ns)
 
     def _advance(self, me_ref: float, periods: int = 1) -> None:
-        """Apply me_ref over ``periods`` periods, then publish the sample reached."""
-        for _ in range(periods):
+        """Apply me_ref over ``periods`` periods, then publish the sample reached.
+
+        The sensors sample every period, also those the loop came too late for: the
+        encoder speed of the sample published is then the mean over its own period (a
+        count difference over one Ts), not over the whole gap.
+        """
+        for i in range(periods):
             mLa, mLp = self._load(self.k)
+            if i:
+                self.plant.outputs(mLa, mLp)  # a sample nobody receives
             self.plant.advance(me_ref, mLa, mLp)
             self.k += 1
             if self.k >= self.n and not self.keep_running:

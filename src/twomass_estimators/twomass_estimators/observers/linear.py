@@ -84,9 +84,12 @@ class LinearObserver:
     the rest state; joined while the drive runs, it is the nearest state one sample can
     tell. ``set_state`` cancels it (a start chosen by the caller).
 
-    Missed samples (``bridge``): up to ``max_gap`` periods are predicted through with
-    the held input (the last measured torque, less the friction), without correction
-    (past ``trust_gap`` periods the estimate is then not valid for ``settle`` samples);
+    Missed samples (``bridge``): up to ``max_gap`` periods are predicted through,
+    without correction, once the sample after the gap is there. Their torque is what the
+    torque loop (time constant Tm) makes of a command held over the gap, as a converter
+    holds its last reference: from the torque before the gap towards the level that
+    ends at the torque measured after it (past ``trust_gap`` periods the estimate is
+    then not valid for ``settle`` samples);
     a longer gap re-initialises from the next sample (as ``start_from_first_sample``
     does, whatever that is set to), which is then not ``valid`` for
     ``settle`` samples.
@@ -103,6 +106,8 @@ class LinearObserver:
         """Sample the model of ``cfg``."""
         self.model = cfg.state_space()
         self.a0, self.a1 = input_weights(cfg.Tm, cfg.Ts)
+        self.Ts, self.Tm = cfg.Ts, cfg.Tm
+        self._gap = 0  # periods missed before the next sample, predicted through at it
         self.mf1_c, self.mf1_v, self.w_stick = cfg.mf1_c, cfg.mf1_v, cfg.w_stick
         self.rejected = 0
         self._me_prev = 0.0  # p.u., last finite measured torque
@@ -116,6 +121,7 @@ class LinearObserver:
         self.set_state(np.zeros(N_X))
         self._first = self.start_from_first_sample
         self._unsettled = 0
+        self._gap = 0
 
     @property
     def valid(self) -> bool:
@@ -123,7 +129,7 @@ class LinearObserver:
         return self._unsettled == 0
 
     def bridge(self, n: int) -> bool:
-        """n periods were missed before the next sample: predict through them, held input.
+        """n periods were missed before the next sample: predicted through at that sample.
 
         A gap longer than ``trust_gap`` leaves the estimate not valid for ``settle``
         samples; one longer than ``max_gap`` re-initialises instead (False): the next
@@ -138,15 +144,31 @@ class LinearObserver:
             self._first = True
             self._unsettled = self.settle
             return False
-        me = self._me_prev
-        for _ in range(n):
-            u = me
-            if self.mf1_c or self.mf1_v:
-                u -= self.friction(float(self.x[0]))
-            self._predict(u)
+        self._gap = n
         if n > self.trust_gap:
             self._unsettled = self.settle  # until the corrections have pulled it back in
         return True
+
+    def _predict_gap(self, n: int, me: float) -> None:
+        """Predict through n missed periods, ``me`` the torque measured after them.
+
+        The command held over the gap, me_ref, is the level a first-order torque loop
+        reaches from me(before) in n + 1 periods to end at me(after):
+        me(after) = me_ref + (me(before) - me_ref) a^(n+1), a = exp(-Ts / Tm).
+        """
+        me0 = self._me_prev
+        a = math.exp(-self.Ts / self.Tm) if self.Tm > 0.0 else 0.0
+        an = a ** (n + 1)
+        me_ref = (me - an * me0) / (1.0 - an)
+        prev = me0
+        for i in range(1, n + 1):
+            me_i = me_ref + (me0 - me_ref) * a ** i
+            u = self.a0 * me_i + self.a1 * prev  # mean torque over the period, as in step
+            prev = me_i
+            if self.mf1_c or self.mf1_v:
+                u -= self.friction(float(self.x[0]))
+            self._predict(u)
+        self._me_prev = prev
 
     def friction(self, w1: float) -> float:
         """Motor friction torque at speed w1 [p.u.] as the input compensates it."""
@@ -181,6 +203,9 @@ class LinearObserver:
             self._unsettled -= 1
         if not math.isfinite(me):
             me, bad = self._me_prev, True
+        if self._gap:
+            self._predict_gap(self._gap, me)  # a torque not measured: the held one
+            self._gap = 0
         if self._first and math.isfinite(w1):
             self._first = False
             ms0 = me - self.friction(w1)
