@@ -52,7 +52,9 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         # pytest has no public accessor for an item's fixture definitions.
         info = getattr(item, "_fixtureinfo", None)
         defs = info.name2fixturedefs.values() if info is not None else ()
-        if any(d[-1].scope in ("module", "class") for d in defs):
+        if "readme_folder" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("readme"))  # one README run per worker
+        elif any(d[-1].scope in ("module", "class") for d in defs):
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
@@ -87,3 +89,15 @@ def one_line_error(proc: subprocess.CompletedProcess[str], *words: str) -> str:
 def cli() -> object:
     """The ``run_cli`` helper."""
     return run_cli
+
+
+@pytest.fixture(scope="session")
+def readme_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The folder the README's examples ran in, in order, as a user runs them: once, for
+    the README's test and for those that check what an example made (the report)."""
+    from tests.test_readme import run_readme
+
+    folder = tmp_path_factory.mktemp("readme")
+    run_readme(folder)
+    return folder
+

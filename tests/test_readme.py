@@ -129,29 +129,38 @@ def test_readme_links_and_documentation_list() -> None:
 
 
 @pytest.mark.timeout(3600)
-def test_readme_examples_run(tmp_path: Path) -> None:
+def test_readme_examples_run(readme_folder: Path) -> None:
     """Every command line of the README's ```sh blocks exits 0, in order, in an empty folder."""
+    # What the examples say they make.
+    for made in ("run1", "run2", "run3", "run4", "run1.csv", "ff_w2_opt.json",
+                 "eval/metrics.json", "fig8/table.md", "fig10/table.md", "report/report.html"):
+        assert (readme_folder / made).exists(), made
+
+
+def run_readme(folder: Path) -> None:
+    """Run every ```sh block of the README in ``folder``; an AssertionError names the line
+    that failed. Prints the slowest lines: where the minutes go."""
     env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(next_domain_id()))
-    timings: list[tuple[float, str]] = []  # printed at the end: where the minutes go
+    timings: list[tuple[float, str]] = []
     for block in sh_blocks(README.read_text()):
         graph: Background | None = None
         recorders: list[Background] = []
         try:
             for line in block:
                 if "--keep-running" in line:
-                    graph = Background(line, tmp_path, env)
+                    graph = Background(line, folder, env)
                     graph.wait_for("connected", timeout=300)
                     continue
                 if line.startswith("twomass bag record"):
-                    rec = Background(line, tmp_path, env)
+                    rec = Background(line, folder, env)
                     recorders.append(rec)
                     rec.wait_for("recording /twomass/measurement", timeout=300)
                     time.sleep(1.0)  # some samples into the bag
                     continue
                 cmd = shortened(line)
                 t0 = time.monotonic()
-                proc = subprocess.run(["bash", "-c", cmd], cwd=tmp_path, env=env,
+                proc = subprocess.run(["bash", "-c", cmd], cwd=folder, env=env,
                                       capture_output=True, text=True, timeout=1500)
                 timings.append((time.monotonic() - t0, cmd))
                 assert proc.returncode == 0, (f"README line failed ({proc.returncode}): "
@@ -166,7 +175,3 @@ def test_readme_examples_run(tmp_path: Path) -> None:
             assert code == 0, f"{line} ended with {code}:\n{out}"
     for seconds, cmd in sorted(timings, reverse=True)[:8]:
         print(f"{seconds:6.1f} s  {cmd}")
-    # What the examples say they make.
-    for made in ("run1", "run2", "run3", "run4", "run1.csv", "ff_w2_opt.json",
-                 "eval/metrics.json", "fig8/table.md", "fig10/table.md", "report/report.html"):
-        assert (tmp_path / made).exists(), made

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_cli
 from twomass_estimators.neural.shipped import recipes
 
 PRESETS = ("clean", "rig")
@@ -21,13 +20,10 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One quick report for every test of this module (it takes a minute or more)."""
-    out = tmp_path_factory.mktemp("report") / "rep"
-    proc = run_cli("report", "--quick", "--out", str(out), timeout=1500)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert str(out / "report.md") in proc.stdout
-    return out
+def report(readme_folder: Path) -> Path:
+    """The README's ``twomass report --quick --out report/``, made once for the README's
+    test and these (it takes a minute or more)."""
+    return readme_folder / "report"
 
 
 @pytest.mark.timeout(1800)

@@ -92,9 +92,9 @@ class NeuralEstimator:
 
         Every input stream (delay line or Laguerre filter bank) takes n samples, pushed
         when the next sample arrives, so the windows keep one spacing: w1 on the straight
-        line from the held (last) sample to the next one, me at the next one's value. A gap longer than ``max_gap``
-        re-initialises instead (False): the next sample is sample 0 of the windows, and
-        the estimate is not valid for ``settle`` samples.
+        line from the held (last) sample to the next one, me at the next one's value.
+        A gap longer than ``max_gap`` re-initialises instead (False): the next sample is
+        sample 0 of the windows, and the estimate is not valid for ``settle`` samples.
         """
         if n <= 0:
             return True
