@@ -71,16 +71,14 @@ class NeuralEstimator:
         self._pending = 0
 
     def _fill(self, w1: float, me: float) -> None:
-        """Push the missed samples: w1 on the line from the held sample to this one, me
-        at this one's value (a converter holds its last command over the gap, and the
-        torque loop, far faster than a period, is there from the gap's first sample)."""
+        """Push the missed samples, on the line from the held sample to this one."""
         n, self._pending = self._pending, 0
         assert self._held is not None
-        w1a = self._held[0]
+        w1a, mea = self._held
         for j in range(1, n + 1):
             f = j / (n + 1)
             for push in self._push:
-                push(w1a + f * (w1 - w1a), me)
+                push(w1a + f * (w1 - w1a), mea + f * (me - mea))
 
     @property
     def valid(self) -> bool:
@@ -90,11 +88,11 @@ class NeuralEstimator:
     def bridge(self, n: int) -> bool:
         """n periods were missed before the next sample: the windows are filled.
 
-        Every input stream (delay line or Laguerre filter bank) takes n samples, pushed
-        when the next sample arrives, so the windows keep one spacing: w1 on the straight
-        line from the held (last) sample to the next one, me at the next one's value.
-        A gap longer than ``max_gap`` re-initialises instead (False): the next sample is
-        sample 0 of the windows, and the estimate is not valid for ``settle`` samples.
+        Every input stream (delay line or Laguerre filter bank) takes n samples on the
+        straight line from the held (last) sample to the next one, pushed when that
+        sample arrives, so the windows keep one spacing. A gap longer than ``max_gap``
+        re-initialises instead (False): the next sample is sample 0 of the windows, and
+        the estimate is not valid for ``settle`` samples.
         """
         if n <= 0:
             return True
