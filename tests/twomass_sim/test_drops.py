@@ -128,3 +128,28 @@ def test_plugin_without_bridge_gets_the_generic_one() -> None:
     for _ in range(SETTLE - 1):
         s.step(0.3, 0.4)
     assert s.valid
+
+
+def test_evaluate_judges_a_gapped_bag_as_the_graph_runs_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """`evaluate` on a bag that missed samples: every estimator is told of the gaps and
+    scored on its valid estimates; the bag still cannot train (windows across a gap)."""
+    from twomass_common.errors import BagError
+    from twomass_estimators.evaluation.evaluate import evaluate_run, format_table
+    from twomass_estimators.neural.dataset import load_runs
+
+    cfg = resolve(scenario="closed_loop", plant="rig", feedback="kalman",
+                  estimators=("kalman",), params_file=None, assignments=[])
+    res = simulate.run(cfg, [(0.5, 10.0), (1.5, 100.0)]).result
+    simulate.write_run(tmp_path / "bag", cfg, res, drops="0.5:10,1.5:100")
+    ev = evaluate_run(tmp_path / "bag", names=["kalman", "nn_ff_opt"])
+    assert ev.metrics["missed_samples"] == 110
+    for name in ("kalman", "nn_ff_opt"):
+        m = ev.metrics["estimators"][name]
+        assert 3000 < m["samples_judged"] <= 4000 - 110
+        assert m["w2"]["max_abs"] < BOUND and m["ms"]["max_abs"] < BOUND
+    # The networks re-start after the 100 ms gap and are not judged while they settle.
+    assert ev.metrics["estimators"]["nn_ff_opt"]["samples_judged"] < \
+        ev.metrics["estimators"]["kalman"]["samples_judged"]
+    assert "110 missed" in format_table(ev)
+    with pytest.raises(BagError, match="expected a complete run"):
+        load_runs([tmp_path / "bag"])

@@ -18,7 +18,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["MAX_GAP", "SETTLE", "Estimator", "GapStepper", "Stepper", "run_open_loop"]
+__all__ = ["MAX_GAP", "SETTLE", "Estimator", "GapStepper", "Stepper", "run_open_loop",
+           "run_through_gaps"]
 
 # Missed periods an estimator bridges at most (50 ms at 1 kHz): a longer gap re-initialises.
 MAX_GAP = 50
@@ -151,3 +152,28 @@ def run_open_loop(est: Estimator, w1: np.ndarray, me: np.ndarray) -> tuple[np.nd
     for k in range(n):
         w2_hat[k], ms_hat[k] = step(float(w1[k]), float(me[k]))
     return w2_hat, ms_hat
+
+
+def run_through_gaps(est: Estimator, w1: np.ndarray, me: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Feed a recorded run with missing samples (NaN) through ``est`` as the node does:
+    a run of missing samples is a gap, told to the estimator before the next one.
+
+    Returns (w2_hat, ms_hat, valid): NaN and False where no sample was delivered.
+    """
+    s = Stepper(est)
+    s.reset()
+    n = len(w1)
+    w2_hat = np.full(n, np.nan)
+    ms_hat = np.full(n, np.nan)
+    valid = np.zeros(n, dtype=bool)
+    missed = 0
+    for k in range(n):
+        a, b = float(w1[k]), float(me[k])
+        if not (math.isfinite(a) and math.isfinite(b)):
+            missed += 1
+            continue
+        w2_hat[k], ms_hat[k], valid[k] = s.step(a, b, missed)
+        missed = 0
+    return w2_hat, ms_hat, valid
+

@@ -20,7 +20,7 @@ import numpy as np
 from twomass_common.errors import ConfigError, ModelFileError, TwomassError
 from twomass_common.files import OutputFiles, os_reason
 from twomass_estimators import registry
-from twomass_estimators.base import run_open_loop
+from twomass_estimators.base import run_open_loop, run_through_gaps
 from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural.dataset import RunArrays, load_runs
 from twomass_estimators.neural.modelfile import first_non_finite
@@ -61,11 +61,15 @@ def evaluate_run(bag: str | Path, *, names: list[str] | None = None,
             known = ", ".join(chosen) if names else ", ".join(avail)
             raise ConfigError(f"--model {n}=...: {n!r} is not an estimator of this "
                               f"evaluation (expected one of: {known})")
-    run = load_runs([bag])[0]
+    # A run that missed samples is judged as the graph would have run it: each estimator
+    # told of every gap, scored on the samples it delivered a valid estimate for.
+    run = load_runs([bag], gaps=True)[0]
+    missed = int((~(np.isfinite(run.w1) & np.isfinite(run.me))).sum())
     use = preset or run.preset or "rig"
     estimates: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     skipped: dict[str, str] = {}
     conns: dict[str, int | None] = {}
+    judged: dict[str, np.ndarray] = {}  # samples with a valid estimate
     for n in chosen:
         try:
             # Overflow is checked on the estimates below; numpy's warnings would only
@@ -79,9 +83,14 @@ def evaluate_run(bag: str | Path, *, names: list[str] | None = None,
             print(f"twomass: warning: {n} skipped: {exc}", file=sys.stderr)
             continue
         with np.errstate(all="ignore"):
-            w2_hat, ms_hat = run_open_loop(est, run.w1, run.me)
-        _check_finite(n, (models or {}).get(n), run.t, w2_hat, ms_hat)
+            if missed:
+                w2_hat, ms_hat, ok = run_through_gaps(est, run.w1, run.me)
+            else:
+                w2_hat, ms_hat = run_open_loop(est, run.w1, run.me)
+                ok = np.ones(run.t.size, dtype=bool)
+        _check_finite(n, (models or {}).get(n), run.t[ok], w2_hat[ok], ms_hat[ok])
         estimates[n] = (w2_hat, ms_hat)
+        judged[n] = ok
         conns[n] = est.connections
     if not estimates:
         why = "; ".join(f"{k}: {v}" for k, v in skipped.items()) or "none available"
@@ -92,18 +101,25 @@ def evaluate_run(bag: str | Path, *, names: list[str] | None = None,
     # target without a single true value is not scored (null), rather than NaN.
     scored = {sig: bool(np.isfinite(x).any()) for sig, x in (("w2", run.w2), ("ms", run.ms))}
     for n, (w2_hat, ms_hat) in estimates.items():
+        ok = judged[n]
         m: dict[str, Any] = {
-            "w2": eq12(run.w2, w2_hat) if scored["w2"] else None,
-            "ms": eq12(run.ms, ms_hat) if scored["ms"] else None,
+            "w2": eq12(run.w2[ok], w2_hat[ok]) if scored["w2"] else None,
+            "ms": eq12(run.ms[ok], ms_hat[ok]) if scored["ms"] else None,
             "connections": conns[n]}
+        if missed:
+            m["samples_judged"] = int(ok.sum())
         if ref is not None:
-            m["ms_vs_kalman"] = eq12(ref[1], ms_hat)
+            both = ok & judged[REFERENCE]
+            m["ms_vs_kalman"] = eq12(ref[1][both], ms_hat[both])
         out[n] = m
     bad = first_non_finite(out)
     if bad is not None:
         raise ConfigError(f"metric {bad} is not finite (the estimates are finite but their "
                           "errors overflow: expected estimates in p.u.)")
-    return Evaluation(run, use, estimates, {"estimators": out}, skipped)
+    metrics: dict[str, Any] = {"estimators": out}
+    if missed:
+        metrics["missed_samples"] = missed
+    return Evaluation(run, use, estimates, metrics, skipped)
 
 
 def _check_finite(name: str, model: str | None, t: np.ndarray, w2_hat: np.ndarray,
@@ -129,7 +145,9 @@ def format_table(ev: Evaluation) -> str:
     has_ref = any("ms_vs_kalman" in m for m in ev.metrics["estimators"].values())
     head = (f"{'estimator':12s} {'w2 eq.12 %':>11s} {'w2 max':>8s} {'ms eq.12 %':>11s} "
             f"{'ms max':>8s} {'conn.':>5s}" + (f" {'ms vs kalman %':>15s}" if has_ref else ""))
-    lines = [f"run {ev.run.path} (preset {ev.preset}, {ev.run.t.size} samples)", head,
+    missed = ev.metrics.get("missed_samples")
+    gaps = f", {missed} missed: judged where each estimate is valid" if missed else ""
+    lines = [f"run {ev.run.path} (preset {ev.preset}, {ev.run.t.size} samples{gaps})", head,
              "-" * len(head)]
     for n, m in sorted(ev.metrics["estimators"].items()):
         c = "-" if m["connections"] is None else str(m["connections"])

@@ -43,8 +43,12 @@ class RunArrays:
         return self.w2 if name == "w2" else self.ms
 
 
-def load_runs(bags: Sequence[str | Path]) -> list[RunArrays]:
-    """Read bags into per-sample arrays; a run without usable samples is a BagError."""
+def load_runs(bags: Sequence[str | Path], *, gaps: bool = False) -> list[RunArrays]:
+    """Read bags into per-sample arrays; a run without usable samples is a BagError.
+
+    A measurement missing from a sample (a real-time run that missed it, or
+    ``simulate --drop-samples``) is refused unless ``gaps``: then w1 and me are NaN there.
+    """
     if not bags:
         raise ConfigError("no bag given (expected --bag BAG, repeatable)")
     out = []
@@ -56,7 +60,9 @@ def load_runs(bags: Sequence[str | Path]) -> list[RunArrays]:
                         np.asarray(cols["w2"]), np.asarray(cols["ms"]),
                         {k: np.asarray(cols[k]) for k in ("w_ref", "mL", "w2_meas")})
         bad = ~(np.isfinite(arr.w1) & np.isfinite(arr.me))
-        if bad.any():
+        if bad.all():
+            raise BagError(f"bag '{bag}': no sample has a finite measurement")
+        if bad.any() and not gaps:
             # A gap in the measurements breaks every window across it: refuse, say where.
             k = int(np.argmax(bad))
             raise BagError(f"bag '{bag}': measurement missing or not finite at t = "
