@@ -5,7 +5,9 @@ controller fed back by nn_ff_opt, estimators nn_ff_opt and kalman, recorder, eac
 own process, on scenario closed_loop (4000 samples at Ts = 1 ms, as fast as it goes).
 "With the viewer" is the worst case: the viewer process runs beside the graph and a
 Foxglove WebSocket client (in this process) subscribes to every channel it advertises,
-so every sample of every topic crosses DDS once more and goes out on the WebSocket.
+to every parameter of the run and to the connection graph, as the shipped layout does:
+every sample of every topic crosses DDS once more and goes out on the WebSocket, and
+the viewer reads every node's parameters and follows the graph.
 
 Runs alternate (without, with, without, ...) so that a change of the machine's load
 hits both; the medians are compared. Prints both figures and their ratio.
@@ -47,7 +49,7 @@ class _Client(threading.Thread):
 
     def __init__(self, port: int) -> None:
         super().__init__(daemon=True)
-        self.port, self.frames, self.channels = port, 0, 0
+        self.port, self.frames, self.channels, self.params = port, 0, 0, 0
         self._halt = threading.Event()
 
     def run(self) -> None:
@@ -66,8 +68,15 @@ class _Client(threading.Thread):
                     return
                 time.sleep(0.2)
         with ws:
+            ws.send(json.dumps({"op": "subscribeConnectionGraph"}))
+            ws.send(json.dumps({"op": "getParameters", "parameterNames": [], "id": "all"}))
+            asked = time.monotonic()
             try:
                 while not self._halt.is_set():
+                    if time.monotonic() - asked > 1.0:  # parameters of nodes found later
+                        asked = time.monotonic()
+                        ws.send(json.dumps({"op": "getParameters", "parameterNames": [],
+                                            "id": "all"}))
                     try:
                         msg = ws.recv(timeout=0.2)
                     except TimeoutError:
@@ -76,7 +85,13 @@ class _Client(threading.Thread):
                         self.frames += 1
                         continue
                     m = json.loads(msg)
-                    if m.get("op") == "advertise":
+                    if m.get("op") == "parameterValues":
+                        names = [p["name"] for p in m["parameters"]]
+                        if m.get("id"):  # the answer to getParameters: every one
+                            self.params = max(self.params, len(names))
+                            ws.send(json.dumps({"op": "subscribeParameterUpdates",
+                                                "parameterNames": names}))
+                    elif m.get("op") == "advertise":
                         subs = [{"id": c["id"], "channelId": c["id"]} for c in m["channels"]]
                         self.channels += len(subs)
                         ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
@@ -90,13 +105,14 @@ class _Client(threading.Thread):
 
 
 def _run(scenario: str, ests: tuple[str, ...], work: Path, tag: str, view: bool
-         ) -> tuple[float, int, int]:
-    """One lockstep run: (wall s, frames the client got, channels it subscribed to)."""
+         ) -> tuple[float, int, int, int]:
+    """One lockstep run: (wall s, frames the client got, channels and parameters it
+    subscribed to)."""
     cfg = resolve(scenario=scenario, plant="rig", feedback=ests[0], estimators=ests)
     bag = str(work / f"{tag}.bag")
     if not view:
         res = run_graph(cfg, scenario=scenario, record=bag, say=lambda _s: None)
-        frames = channels = 0
+        frames = channels = params = 0
     else:
         port = _free_port()
         with viewer_beside("127.0.0.1", port):
@@ -104,10 +120,10 @@ def _run(scenario: str, ests: tuple[str, ...], work: Path, tag: str, view: bool
             client.start()
             res = run_graph(cfg, scenario=scenario, record=bag, say=lambda _s: None)
             client.stop()
-        frames, channels = client.frames, client.channels
+        frames, channels, params = client.frames, client.channels, client.params
     if res.code != 0:
         raise SystemExit(f"bench_view: {tag}: {res.message} (logs {res.logs})")
-    return res.wall, frames, channels
+    return res.wall, frames, channels, params
 
 
 def main() -> None:
@@ -127,9 +143,11 @@ def main() -> None:
     walls: dict[bool, list[float]] = {False: [], True: []}
     for i in range(args.runs):
         for view in (False, True):
-            wall, frames, channels = _run(args.scenario, ests, work, f"{i}_{int(view)}", view)
+            wall, frames, channels, params = _run(args.scenario, ests, work,
+                                                  f"{i}_{int(view)}", view)
             walls[view].append(wall)
-            extra = f", client got {frames} frames on {channels} channels" if view else ""
+            extra = (f", client got {frames} frames on {channels} channels, followed "
+                     f"{params} parameters" if view else "")
             print(f"   run {i + 1} {'with' if view else 'without':7s} viewer: {wall:6.2f} s"
                   f"{extra}  load {_load()}", flush=True)
     without, with_ = statistics.median(walls[False]), statistics.median(walls[True])

@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import datetime as dt
 import json
+import sys
 
 from twomass_cli.cmd_view import add_view_options
 from twomass_cli.examples import example
@@ -70,12 +71,26 @@ def _play(args: argparse.Namespace) -> int:
     from twomass_cli.cmd_view import check_address, viewer_beside
     from twomass_nodes.player import PlayOptions, play
 
+    # With the viewer, the end of the bag waits for the timeline (a seek) or Ctrl-C.
     opts = PlayOptions(rate=args.rate, start_offset=args.start_offset, topics=args.topics or (),
-                       loop=args.loop, clock=args.clock, wait=args.wait, paused=args.paused)
+                       loop=args.loop, clock=args.clock, wait=args.wait, paused=args.paused,
+                       hold_at_end=args.view)
     opts.validate()
+    span = None
     if args.view:
+        from twomass_bags.bagio import open_reader
+
         check_address("127.0.0.1", args.view_port, "--view-port")
-    with viewer_beside("127.0.0.1", args.view_port) if args.view else contextlib.nullcontext():
+        reader = open_reader(args.bag)
+        try:
+            span = (int(reader.start_time), int(reader.end_time))
+        finally:
+            reader.close()
+        print("twomass bag play --view: the Foxglove timeline pauses, seeks and sets the "
+              "speed; at the end the player waits for a seek, Ctrl-C ends it",
+              file=sys.stderr, flush=True)
+    with (viewer_beside("127.0.0.1", args.view_port, playback=span) if args.view
+          else contextlib.nullcontext()):
         stats = play(args.bag, opts)
     for topic in sorted(stats.counts):
         print(f"  {topic}: {stats.counts[topic]}")

@@ -4,16 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import tempfile
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
-
-from twomass_common.errors import ConfigError
 
 __all__ = ["register"]
 
@@ -27,16 +20,6 @@ def _session(settle: bool = False) -> Iterator[tuple[Any, Any]]:
 
     with session(DISCOVERY, settle=services_view if settle else None) as (node, ex):
         yield node, ex
-
-
-def _parse_params(items: list[str]) -> list[tuple[str, str]]:
-    out = []
-    for item in items:
-        key, sep, value = item.partition(":=")
-        if not sep or not key:
-            raise ConfigError(f"-p {item!r}: expected KEY:=VALUE")
-        out.append((key, value))
-    return out
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -60,124 +43,39 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _end(proc: subprocess.Popen[bytes]) -> None:
-    """Stop a started estimator process: SIGTERM, then SIGKILL after 3 s."""
-    proc.terminate()
-    try:
-        proc.wait(3.0)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-
-
 def _start(args: argparse.Namespace) -> int:
-    from twomass_estimators import registry
-    from twomass_nodes import locks, manage
+    from twomass_nodes import verbs
 
-    if args.name not in registry.available():
-        raise ConfigError(f"unknown estimator {args.name!r} (expected one of: "
-                          f"{', '.join(registry.available())})")
-    model = str(Path(args.model).resolve()) if args.model else None
-    if model is not None and not Path(model).exists():
-        raise ConfigError(f"model '{args.model}' not found (expected a model file or folder)")
-    params = _parse_params(args.param)
-    # Refused at once when this machine already runs (or is starting) one of that name.
-    lock = locks.estimator_lock(os.environ.get("ROS_DOMAIN_ID", "0"), args.name)
-    try:
-        with _session() as (node, ex):
-            info = manage.run_info(node, ex)
-            fqn = "/" + manage.node_name_of(args.name)
-            taken = {n for n, _ in node.get_node_names_and_namespaces()}
-            if manage.node_name_of(args.name) in taken and manage.answers(node, ex, fqn):
-                raise ConfigError(f"estimator {args.name} runs already (node {fqn}): "
-                                  f"'twomass estimator reload {args.name} --model FILE' "
-                                  "replaces its model")
-            log = Path(tempfile.gettempdir()) / f"twomass-estimator-{args.name}-{os.getpid()}.log"
-            t0 = time.monotonic()
-            proc = manage.start_process(args.name, info, model=model, params=params, log=log,
-                                        lock=lock)
-            try:
-                stamp = manage.wait_for_estimate(node, ex, args.name, proc, args.timeout)
-            except BaseException:  # a timeout, Ctrl-C: nothing half-started stays running
-                _end(proc)
-                raise
-            finally:
-                manage.restore_priority(proc)
-    finally:
-        if lock is not None:
-            os.close(lock)
-    if stamp is None:
-        proc.wait()
-        tail = " | ".join(ln for ln in log.read_text(errors="replace").splitlines()
-                          if ln.strip())[-400:]
-        raise ConfigError(f"estimator {args.name} ended ({proc.returncode}) before its "
-                          f"first estimate: {tail}")
-    print(f"started {args.name} (node /{manage.node_name_of(args.name)}, pid {proc.pid}, "
-          f"log {log}): first estimate at t = {stamp:.3f} s, {time.monotonic() - t0:.2f} s "
-          "after start")
+    params = verbs.parse_params(args.param)
+    verbs.check_start(args.name, args.model)  # before the session: refused at once
+    with _session() as (node, ex):
+        print(verbs.start(node, ex, args.name, model=args.model, params=params,
+                          timeout=args.timeout))
     return 0
 
 
 def _stop(args: argparse.Namespace) -> int:
-    from twomass_nodes import manage
-    from twomass_nodes.paramclient import get_parameters
+    from twomass_nodes import verbs
 
     with _session() as (node, ex):
-        fqn = manage.find(node, ex, args.name)
-        ctrl = manage.controller_fqn(node, ex)
-        cur = get_parameters(node, ex, ctrl, ["feedback", "feedback_fallback"])
-        if cur["feedback"] == args.name:
-            # Make before break: the controller leaves the estimator before it goes.
-            fallback = str(cur["feedback_fallback"])
-            if fallback == args.name:
-                fallback = "none"
-            t = manage.use(node, ex, fallback)
-            print(f"feedback {args.name} -> {fallback} from t = {t:.3f} s")
-        state = manage.state_of(node, ex, fqn)
-        if state == "active":
-            manage.change_state(node, ex, fqn, "deactivate")
-        ok = manage.change_state(node, ex, fqn, "shutdown")
-    if not ok:
-        raise ConfigError(f"{fqn} refused to shut down (state {state})")
-    print(f"stopped {args.name} ({fqn})")
+        print(verbs.stop(node, ex, args.name))
     return 0
 
 
 def _reload(args: argparse.Namespace) -> int:
-    from twomass_nodes import manage
-    from twomass_nodes.paramclient import get_parameters, set_parameter
+    from twomass_nodes import verbs
 
-    model = Path(args.model).resolve()
-    if not model.exists():
-        raise ConfigError(f"model '{args.model}' not found (expected a model file or folder)")
+    verbs.check_model(args.model)  # before the session: refused at once
     with _session() as (node, ex):
-        fqn = manage.find(node, ex, args.name)
-        old = str(get_parameters(node, ex, fqn, ["model"])["model"])
-        t0 = time.monotonic()
-        set_parameter(node, ex, fqn, "model", str(model))
-        if manage.state_of(node, ex, fqn) == "active":
-            manage.change_state(node, ex, fqn, "deactivate")
-        manage.change_state(node, ex, fqn, "cleanup")
-        if not manage.change_state(node, ex, fqn, "configure"):
-            why = manage.describe(node, ex, fqn).get("last_error", "configure failed")
-            # Put the running model back: a bad file must not cost the estimator.
-            set_parameter(node, ex, fqn, "model", old or '""')
-            manage.change_state(node, ex, fqn, "configure")
-            manage.change_state(node, ex, fqn, "activate")
-            raise ConfigError(f"{args.name}: model '{args.model}' refused ({why}); the "
-                              "previous model runs on")
-        manage.change_state(node, ex, fqn, "activate")
-        took = time.monotonic() - t0
-    print(f"reloaded {args.name} with {model} ({took:.2f} s)")
+        print(verbs.reload(node, ex, args.name, args.model))
     return 0
 
 
 def _use(args: argparse.Namespace) -> int:
-    from twomass_nodes import manage
+    from twomass_nodes import verbs
 
     with _session() as (node, ex):
-        t = manage.use(node, ex, args.name, timeout=args.timeout)
-    print(f"feedback {args.name} from t = {t:.3f} s")
+        print(verbs.use(node, ex, args.name, timeout=args.timeout))
     return 0
 
 

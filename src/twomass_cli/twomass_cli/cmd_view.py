@@ -61,14 +61,18 @@ def _die_with_parent() -> None:
 
 
 @contextlib.contextmanager
-def viewer_beside(host: str, port: int) -> Iterator[subprocess.Popen[bytes]]:
+def viewer_beside(host: str, port: int, *, playback: tuple[int, int] | None = None
+                  ) -> Iterator[subprocess.Popen[bytes]]:
     """Run the viewer as its own process for the duration of the block.
 
     Its own session: Ctrl-C reaches the CLI, which stops the viewer after the run, so a
-    client sees the run to its end.
+    client sees the run to its end. ``playback``: the played bag's (start, end) log
+    times [ns], for the timeline of ``bag play --view``.
     """
     argv = [sys.executable, "-m", "twomass_nodes.viewer", "--ros-args", "-p",
             f"host:={host}", "-p", f"port:={port}"]
+    if playback is not None:
+        argv += ["-p", f"playback_start:={playback[0]}", "-p", f"playback_end:={playback[1]}"]
     proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, start_new_session=True,
                             preexec_fn=_die_with_parent)
     try:
@@ -92,15 +96,43 @@ def add_view_options(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import os
+
+    from twomass_common.errors import ConfigError
     from twomass_nodes import viewer
+    from twomass_nodes.operate.access import is_loopback
 
     check_address(args.host, args.port)
+    if (args.tls_cert is None) != (args.tls_key is None):
+        raise ConfigError("--tls-cert and --tls-key go together (expected both PEM files)")
+    for option, path in (("--tls-cert", args.tls_cert), ("--tls-key", args.tls_key)):
+        if path is not None and not os.path.isfile(path):
+            raise ConfigError(f"{option} {path}: no such file (expected a PEM file)")
+    if args.token is not None and not args.token.strip():
+        raise ConfigError("--token '': expected a secret string (e.g. from 'openssl rand "
+                          "-hex 16')")
     if args.host.strip() in ("0.0.0.0", "::", "[::]"):
-        print(f"twomass view: warning: --host {args.host} serves every network interface, and "
-              "the server has no authentication: anyone who reaches this machine sees the "
-              "graph's topics", file=sys.stderr, flush=True)
-    return viewer.main(["twomass-viewer", "--ros-args", "-p", f"host:={args.host}",
-                        "-p", f"port:={args.port}"])
+        print(f"twomass view: warning: --host {args.host} serves every network interface: "
+              "anyone who reaches this machine sees the graph's topics"
+              + ("" if args.tls_cert else " (use --tls-cert/--tls-key to encrypt them)"),
+              file=sys.stderr, flush=True)
+    if not is_loopback(args.host) and args.allow_control and args.token is None:
+        print("twomass view: warning: --allow-control without --token: anyone who reaches "
+              "this machine can change the rig's parameters and estimators",
+              file=sys.stderr, flush=True)
+    argv = ["twomass-viewer", "--ros-args", "-p", f"host:={args.host}",
+            "-p", f"port:={args.port}"]
+    for key, on in (("allow_control", args.allow_control),
+                    ("allow_publish", args.allow_publish)):
+        if on:
+            argv += ["-p", f"{key}:=true"]
+    for key, path in (("tls_cert", args.tls_cert), ("tls_key", args.tls_key)):
+        if path is not None:
+            argv += ["-p", f"{key}:={os.path.abspath(path)}"]
+    if args.token is not None:
+        # The environment, not a ROS parameter: any node of the domain reads parameters.
+        os.environ[viewer.TOKEN_ENV] = args.token
+    return viewer.main(argv)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -111,7 +143,19 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "127.0.0.1; 0.0.0.0 for every interface)")
     p.add_argument("--port", type=int, default=DEFAULT_PORT,
                    help=f"TCP port (default {DEFAULT_PORT}; 0: any free port)")
+    p.add_argument("--allow-control", action="store_true", help="on an address other than "
+                   "loopback, let clients set parameters, call services and publish "
+                   "(default there: read-only)")
+    p.add_argument("--allow-publish", action="store_true", help="let a client publish "
+                   "/twomass/reference, a manual speed setpoint (real-time runs)")
+    p.add_argument("--token", default=None, help="a client must set the parameter "
+                   "twomass.token to this before it may change anything")
+    p.add_argument("--tls-cert", default=None, metavar="PEM", help="serve wss:// with this "
+                   "certificate (with --tls-key)")
+    p.add_argument("--tls-key", default=None, metavar="PEM", help="the certificate's "
+                   "private key (PKCS#8 PEM)")
     example(p, f"twomass view          # then open ws://127.0.0.1:{DEFAULT_PORT} in Foxglove",
             "twomass launch --scenario closed_loop --keep-running --view   # the same, "
-            "started with the graph")
+            "started with the graph",
+            "twomass view --host 0.0.0.0 --allow-control --token \"$(openssl rand -hex 16)\"")
     p.set_defaults(func=_run)

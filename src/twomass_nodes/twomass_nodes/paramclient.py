@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 import yaml
@@ -14,8 +15,8 @@ from rclpy.task import Future
 
 from twomass_common.errors import ConfigError
 
-__all__ = ["get_parameters", "list_parameters", "parse_value", "set_parameter", "value_text",
-           "wait_for"]
+__all__ = ["get_parameters", "list_parameters", "parameter_client", "parse_value",
+           "set_parameter", "value_text", "wait_for"]
 
 
 def wait_for(executor: Executor, future: Future, timeout: float, what: str) -> Any:
@@ -26,9 +27,23 @@ def wait_for(executor: Executor, future: Future, timeout: float, what: str) -> A
     return future.result()
 
 
+# A node that lives long (the viewer's) asks the same nodes again and again: one client
+# per target and node, not six new service clients per call.
+_CLIENTS: weakref.WeakKeyDictionary[Node, dict[str, AsyncParameterClient]] = \
+    weakref.WeakKeyDictionary()
+
+
+def parameter_client(node: Node, target: str, timeout: float) -> AsyncParameterClient:
+    """A parameter client of ``target`` whose services are up (a ConfigError if none)."""
+    return _client(node, target, timeout)
+
+
 def _client(node: Node, target: str, timeout: float) -> AsyncParameterClient:
     """A parameter client of ``target`` whose services are up."""
-    client = AsyncParameterClient(node, target)
+    clients = _CLIENTS.setdefault(node, {})
+    client = clients.get(target)
+    if client is None:
+        client = clients[target] = AsyncParameterClient(node, target)
     # Discovery runs on DDS's own threads: waiting needs no spinning.
     if not client.wait_for_services(timeout_sec=timeout):
         raise ConfigError(f"node {target!r} not found (no parameter services within "

@@ -5,6 +5,15 @@ Timing: a message logged at bag time t goes out at wall time
 ``clock`` the player publishes ``/clock`` = bag time before each new time stamp
 (the recorded ``/clock`` is then left out), so nodes on sim time run on bag time.
 Pause and resume: service ``~/pause`` (std_srvs/SetBool) or the space key on a TTY.
+
+Controls while playing, as parameters of the player node (so any ROS tool, and the
+Foxglove timeline through ``twomass view``, can set them; each is checked): ``rate``
+(speed factor), ``paused`` and ``seek_to`` (a log time in ns within the bag: playback
+goes on from the first message at or after it). The player says where it is on
+``~/state`` (std_msgs/String, JSON ``{"t", "status", "rate", "start", "end"}``, latched)
+every 0.1 s and on each change. ``hold_at_end``: at the end it waits, paused, for a
+seek or Ctrl-C instead of ending (``bag play --view``, so the timeline can go back).
+Messages go out as they are in the bag, byte for byte, whatever the speed.
 """
 
 from __future__ import annotations
@@ -13,7 +22,7 @@ import select
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +37,7 @@ __all__ = ["PlayOptions", "Player", "play"]
 
 _DEPTH = 1000  # per-publisher history: a slow subscriber must not lose messages
 _SLEPT = 0.001  # s at the end of a wait spent in time.sleep, for a punctual publish
+_STATE_PERIOD = 0.1  # s between two ~/state messages (and at least two looks at controls)
 
 
 MIN_RATE, MAX_RATE = 1e-3, 1e6  # speed factors of a play
@@ -45,6 +55,7 @@ class PlayOptions:
     wait: float = 0.0  # s to wait for every topic to have a subscriber first
     paused: bool = False  # start paused
     keys: bool = True  # space toggles pause when stdin is a TTY
+    hold_at_end: bool = False  # wait at the end for a seek (or Ctrl-C) instead of ending
 
     def validate(self) -> None:
         """Reject a rate or offset that cannot be played."""
@@ -91,7 +102,10 @@ class Player:
         """Open the bag and create one publisher per played topic."""
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
         from std_srvs.srv import SetBool
+
+        from twomass_nodes.qos import LATCHED_QOS
 
         from twomass_nodes.executor import spin_until
         from twomass_nodes.recorder import message_class
@@ -127,10 +141,21 @@ class Player:
         self._topic_pubs = by_topic
         self.clock_pub = node.create_publisher(Clock, contract.CLOCK, 10) if opts.clock else None
         self._clock_cls = Clock
+        self._state_cls = String
         self.paused = opts.paused
         self._pause_changed = threading.Event()
         node.create_service(SetBool, "~/pause", self._on_pause)
         self.stats = PlayStats(counts={t: 0 for t in by_topic})
+        self.start_ns = int(self.reader.start_time)
+        self.end_ns = int(self.reader.end_time)
+        self.rate = opts.rate
+        self.position = self.start_ns + int(opts.start_offset * 1e9)
+        self._seek: int | None = None
+        self._changed = False  # a control changed while waiting: look again
+        self._ended = False
+        self._state_pub = node.create_publisher(String, "~/state", LATCHED_QOS)
+        self._state_at = 0.0
+        self._declare_controls()
 
     # -- pause ------------------------------------------------------------------------
 
@@ -145,8 +170,81 @@ class Player:
         """Pause or resume playback."""
         if paused != self.paused:
             self.paused = paused
+            self._changed = True
             self._pause_changed.set()
             print("paused" if paused else "playing", file=sys.stderr, flush=True)
+            self._publish_state(force=True)
+
+    # -- controls (parameters) ------------------------------------------------------------
+
+    def _declare_controls(self) -> None:
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        def doc(text: str) -> ParameterDescriptor:
+            return ParameterDescriptor(description=text)
+
+        self.node.declare_parameter("rate", float(self.rate), doc(
+            f"playback speed factor, {MIN_RATE:g} to {MAX_RATE:g} (1 = real time)"))
+        self.node.declare_parameter("paused", bool(self.paused), doc("playback paused"))
+        self.node.declare_parameter("seek_to", -1, doc(
+            "set to a log time [ns] within the bag: playback goes on from there (-1: none)"))
+        self.node.add_on_set_parameters_callback(self._on_set)
+
+    def _on_set(self, params: list[Any]) -> Any:
+        from rcl_interfaces.msg import SetParametersResult
+
+        def refuse(why: str) -> Any:
+            return SetParametersResult(successful=False, reason=why)
+
+        todo: list[Callable[[], None]] = []
+        for p in params:
+            v = p.value
+            if p.name == "rate":
+                if isinstance(v, bool) or not isinstance(v, (int, float)) \
+                        or not MIN_RATE <= v <= MAX_RATE:
+                    return refuse(f"rate {v!r}: expected a factor from {MIN_RATE:g} to "
+                                  f"{MAX_RATE:g} (1 = real time)")
+                todo.append(lambda v=float(v): self._set_rate(v))
+            elif p.name == "paused":
+                if not isinstance(v, bool):
+                    return refuse(f"paused {v!r}: expected true or false")
+                todo.append(lambda v=v: self.set_paused(v))
+            elif p.name == "seek_to":
+                if isinstance(v, bool) or not isinstance(v, int):
+                    return refuse(f"seek_to {v!r}: expected a log time in ns")
+                if v == -1:
+                    continue
+                if not self.start_ns <= v <= self.end_ns:
+                    return refuse(f"seek_to {v}: expected a log time from {self.start_ns} "
+                                  f"to {self.end_ns} ns (the bag's)")
+                todo.append(lambda v=v: self._set_seek(v))
+        for do in todo:
+            do()
+        return SetParametersResult(successful=True)
+
+    def _set_rate(self, rate: float) -> None:
+        if rate != self.rate:
+            self.rate = rate
+            self._changed = True
+            self._publish_state(force=True)
+
+    def _set_seek(self, t_ns: int) -> None:
+        self._seek = t_ns
+        self._changed = True
+
+    def _publish_state(self, force: bool = False) -> None:
+        """``~/state``: where playback is, every _STATE_PERIOD s and on each change."""
+        import json
+
+        now = time.perf_counter()
+        if not force and now - self._state_at < _STATE_PERIOD:
+            return
+        self._state_at = now
+        status = "ended" if self._ended else "paused" if self.paused else "playing"
+        msg = self._state_cls()
+        msg.data = json.dumps({"t": self.position, "status": status, "rate": self.rate,
+                               "start": self.start_ns, "end": self.end_ns})
+        self._state_pub.publish(msg)
 
     def _watch_keys(self) -> None:
         """Space toggles pause (stdin in cbreak mode while playing)."""
@@ -167,11 +265,12 @@ class Player:
     # -- timing -----------------------------------------------------------------------
 
     def _spin_for(self, seconds: float) -> None:
-        """Serve callbacks (the pause service) for ``seconds`` of wall time."""
+        """Serve callbacks (pause, controls) for ``seconds`` of wall time, or until one
+        of the controls changed."""
         end = time.perf_counter() + seconds
         # The last ms asleep: a spin_once ends up to about a ms later than it was asked to.
-        self._spin_until(self.executor, lambda: False, seconds - _SLEPT)
-        if (left := end - time.perf_counter()) > 0:
+        self._spin_until(self.executor, lambda: self._changed, seconds - _SLEPT)
+        if not self._changed and (left := end - time.perf_counter()) > 0:
             time.sleep(left)
 
     def wait_for_subscribers(self) -> None:
@@ -182,38 +281,82 @@ class Player:
                 return
             self._spin_for(0.05)
 
-    def _messages(self) -> Iterator[tuple[Connection, int, bytes]]:
-        start = self.reader.start_time + int(self.opts.start_offset * 1e9)
+    def _messages(self, start: int) -> Iterator[tuple[Connection, int, bytes]]:
         yield from self.reader.messages(connections=self.conns, start=start)
 
     def _play_once(self) -> None:
-        rate = self.opts.rate
-        t0 = self.reader.start_time + int(self.opts.start_offset * 1e9)
-        wall0 = time.perf_counter()
-        last_t = -1
+        """Play from the start offset to the end, following seeks."""
+        start: int | None = self.start_ns + int(self.opts.start_offset * 1e9)
+        while start is not None and not self._done:
+            self._seek = None
+            self._ended = False
+            start = self._play_from(start)
+            if start is None and self.opts.hold_at_end and not self._done:
+                start = self._hold()
+
+    def _hold(self) -> int | None:
+        """At the end: wait for a seek (its target) or the stop (None)."""
+        self._ended = True
+        self._publish_state(force=True)
+        while not self._done and self._seek is None:
+            self._changed = False
+            self._spin_for(_STATE_PERIOD)
+        return self._seek
+
+    def _play_from(self, t0: int) -> int | None:
+        """Play from log time ``t0``; the target of a seek that ends it, else None."""
+        # The schedule: a message logged at t goes out at wall0 + (t - t0) / rate; a
+        # pause or a change of rate starts a new one from the message at hand.
+        wall0, rate = time.perf_counter(), self.rate
+        first = last_t = -1
         clock_msg = self._clock_cls()
         counts = self.stats.counts
-        for conn, t_ns, raw in self._messages():
-            due = wall0 + (t_ns - t0) / 1e9 / rate
-            left = due - time.perf_counter()
-            if left > 0:
-                self._spin_for(left)
-            else:
-                self.stats.late_max_s = max(self.stats.late_max_s, -left)
-            if self.paused:
-                paused_at = time.perf_counter()
-                while self.paused and not self._done:
-                    self._spin_for(0.05)
-                wall0 += time.perf_counter() - paused_at
-            if self._done:
-                return
-            if self.clock_pub is not None and t_ns != last_t:
-                clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
-                self.clock_pub.publish(clock_msg)
-            last_t = t_ns
-            self.pubs[conn.id].publish(bytes(raw))
-            counts[conn.topic] += 1
-        self.stats.bag_s += max(0, last_t - t0) / 1e9
+        try:
+            for conn, t_ns, raw in self._messages(t0):
+                if first < 0:
+                    first = t_ns
+                while True:
+                    self._changed = False
+                    if self._seek is not None:
+                        return self._seek
+                    if self.paused:
+                        self._publish_state()
+                        while self.paused and not self._done and self._seek is None:
+                            self._changed = False
+                            self._spin_for(0.05)
+                        t0, wall0 = t_ns, time.perf_counter()
+                        continue
+                    if self.rate != rate:
+                        # The new speed counts from the last message out.
+                        t0, wall0, rate = (last_t if last_t >= 0 else t_ns), \
+                            time.perf_counter(), self.rate
+                    left = wall0 + (t_ns - t0) / 1e9 / rate - time.perf_counter()
+                    if left > 0:
+                        self._spin_for(left)
+                        if self._changed:  # a new rate, a pause or a seek while waiting
+                            continue
+                    else:
+                        self.stats.late_max_s = max(self.stats.late_max_s, -left)
+                        if time.perf_counter() - self._state_at >= _STATE_PERIOD:
+                            # Far behind (a high rate): controls still get served.
+                            self.executor.spin_once(timeout_sec=0)
+                            if self._changed:
+                                continue
+                    break
+                if self._done:
+                    return None
+                if self.clock_pub is not None and t_ns != last_t:
+                    clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+                    self.clock_pub.publish(clock_msg)
+                last_t = t_ns
+                self.pubs[conn.id].publish(bytes(raw))
+                counts[conn.topic] += 1
+                self.position = t_ns
+                self._publish_state()
+            return None
+        finally:
+            if first >= 0:
+                self.stats.bag_s += max(0, last_t - first) / 1e9
 
     def run(self) -> PlayStats:
         """Play (and loop) until the end of the bag or until stopped."""

@@ -2,7 +2,9 @@
 
 Lockstep: publishes w_ref(k) when the plant's /clock for sample k arrives. Real-time:
 starts with the plant's first measurement and publishes every Ts of wall-clock time.
-Past the scenario's end the last value holds.
+Past the scenario's end the last value holds. ``follow_scenario`` (real time, may be set
+while running): false stops publishing, so that another publisher's w_ref holds (a
+manual setpoint from a Foxglove client through ``twomass view --allow-publish``).
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 
@@ -36,6 +40,10 @@ class ReferenceNode(SampleNode):
         Ts = declare_value(self, "Ts", 0.001, "sampling period", unit="s", lo=1e-6,
                            read_only=True)
         self.set_period(float(Ts))
+        self.follow_scenario = bool(declare_value(
+            self, "follow_scenario", True, "real time: publish the scenario's w_ref every "
+            "period (false: another publisher sets w_ref, e.g. a Foxglove client)"))
+        self.add_on_set_parameters_callback(self._on_set)
         self.w_ref, _, _ = scen.samples(self.Ts)  # p.u. per sample
         self._codec = JointStateCodec(topics.REFERENCE_NAMES)
         self._pub = self.sample_publisher(topics.REFERENCE)
@@ -49,6 +57,21 @@ class ReferenceNode(SampleNode):
         else:
             self.raw_subscription(topics.CLOCK, self._on_clock, Clock)
             self.follow_sample_time()
+
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name != "follow_scenario":
+                continue
+            if not isinstance(p.value, bool):
+                return SetParametersResult(successful=False, reason="follow_scenario: "
+                                           "expected true or false")
+            if not p.value and not self.realtime:
+                # Lockstep waits for w_ref(k) from this node at every sample.
+                return SetParametersResult(successful=False, reason="follow_scenario: "
+                                           "lockstep needs the scenario's w_ref at every "
+                                           "sample (false works in real time only)")
+            self.follow_scenario = p.value
+        return SetParametersResult(successful=True)
 
     def _publish(self, t_ns: int) -> None:
         """Publish w_ref at sample time ``t_ns``."""
@@ -77,7 +100,8 @@ class ReferenceNode(SampleNode):
 
     def on_tick(self) -> None:
         """Real-time period: the next sample of the reference."""
-        self._publish(self._k * self.Ts_ns)
+        if self.follow_scenario:
+            self._publish(self._k * self.Ts_ns)
         self._k += 1
 
 
