@@ -214,6 +214,8 @@ def test_bad_input_gets_a_status_and_the_viewer_and_the_run_go_on(
         assert isinstance(res, dict) and not res["ok"] and "name must be a string" in \
             res["message"]
         assert client.call("twomass/nosuch", {}, service_id=99999) == "Unknown service"
+        client.advertise(topics.REFERENCE, "json", "")
+        status("does not support clientPublish")  # off without --allow-publish
         client.send("this is not a protocol message")
         client.send(b"\x07garbage")
         for k in range(300):
@@ -227,6 +229,44 @@ def test_bad_input_gets_a_status_and_the_viewer_and_the_run_go_on(
         assert client.params["/controller.w0"] == w0
     assert g.proc.poll() is None, "the run ended"
     assert g.stop() == 0, g.output
+
+
+def test_client_setpoint_in_a_realtime_run(launch_graph: Any, ros_client: RosClient) -> None:
+    """``--allow-publish``: a client's {"w_ref": 0.42} goes out on /twomass/reference and
+    holds (the reference node leaves its scenario); a setpoint out of bounds is refused
+    with a status, and the run goes on."""
+    g: GraphProcess = launch_graph("--scenario", "step", "--plant", "clean", "--mode",
+                                   "realtime", "--keep-running")
+    port = free_port()
+    proc = _view(["--port", str(port), "--allow-publish"])
+    ref = ros_client.record(topics.REFERENCE, topics.REFERENCE_NAMES)
+    try:
+        with connected(port, proc) as client:
+            client.until(lambda: bool(client.info), 20, "server info")
+            assert "clientPublish" in client.info["capabilities"]
+            _params(client, ["/reference.follow_scenario"])
+            client.subscribe_parameters(["/reference.follow_scenario"])
+            channel = client.advertise(topics.REFERENCE, "json", "")
+            client.publish(channel, b'{"w_ref": 9.0}')
+            client.until(lambda: any("w_ref 9: expected a finite speed" in m
+                                     for m in client.errors()), 10, "the refusal")
+            client.publish(channel, b'{"w_ref": 0.42}')
+            client.until(lambda: client.params.get("/reference.follow_scenario") is False,
+                         10, "follow_scenario false")
+            client.publish(channel, b'{"w_ref": 0.42}')
+            ros_client.wait_for(ref, lambda s: len(s) > 0 and s["w_ref"][-1] == 0.42, 20,
+                                "the setpoint on /twomass/reference")
+            n = len(ref)
+            for _ in range(10):  # the scenario's w_ref would come 1000 times a second
+                client.publish(channel, b'{"w_ref": 0.42}')
+                client.read_for(0.05)
+                ros_client.spin(0.05)
+            assert len(ref) > n and all(v == 0.42 for v in ref["w_ref"][n:])
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, f"{out}\n{err}"
+    assert g.proc.poll() is None, "the run ended"
 
 
 def _network_address() -> str | None:

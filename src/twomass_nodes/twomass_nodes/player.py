@@ -105,9 +105,8 @@ class Player:
         from std_msgs.msg import String
         from std_srvs.srv import SetBool
 
-        from twomass_nodes.qos import LATCHED_QOS
-
         from twomass_nodes.executor import spin_until
+        from twomass_nodes.qos import LATCHED_QOS
         from twomass_nodes.recorder import message_class
 
         opts.validate()

@@ -110,7 +110,8 @@ class Playback:
                     self.rate = speed
                 if req.seek_time is not None:
                     self.t = int(req.seek_time)
-                if self.state != "ended" or req.seek_time is not None:
+                # Play at the end stays ended until a seek (the player waits there).
+                if paused or self.state != "ended" or req.seek_time is not None:
                     self.state = "paused" if paused else "playing"
             state = self._now(did_seek=req.seek_time is not None)
         return state

@@ -128,7 +128,7 @@ class SetpointPublisher:
         if not self._left_scenario:
             self._left_scenario = True
             self._leave()
-            self._status(f"manual setpoint: /reference.follow_scenario set to false (set it "
+            self._status("manual setpoint: /reference.follow_scenario set to false (set it "
                          "true to play the scenario's w_ref again)",
                          foxglove.websocket.StatusLevel.Info)
         self._publish(self._codec.encode_one(self._stamp(), (w,)))

@@ -9,6 +9,7 @@ lived session node get this node (``manage``, ``verbs``, ``paramclient``).
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import threading
 from collections.abc import Callable
@@ -19,7 +20,7 @@ import rclpy
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-
+from rclpy.signals import SignalHandlerOptions
 
 __all__ = ["Busy", "RosWorker"]
 
@@ -57,7 +58,8 @@ class RosWorker:
 
     def _run(self) -> None:
         context = rclpy.Context()
-        rclpy.init(args=[], context=context)
+        # The process's signals stay the main thread's (run_nodes ends the viewer).
+        rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node(self.name, context=context, use_global_arguments=False,
                                  enable_rosout=False, start_parameter_services=False)
         executor = EventsExecutor(context=context)  # executor.make_executor's kind
@@ -85,9 +87,7 @@ class RosWorker:
                 break
             if item is not None:
                 item[1].cancel()
-        try:
+        with contextlib.suppress(queue.Full):
             self._jobs.put(None, timeout=1.0)
-        except queue.Full:
-            pass
         self._thread.join(timeout=5.0)
 
