@@ -278,6 +278,7 @@ class Player:
         while time.perf_counter() < end:
             if all(p.get_subscription_count() > 0 for p in self._topic_pubs.values()):
                 return
+            self._changed = False  # a control set now is taken when playing starts
             self._spin_for(0.05)
 
     def _messages(self, start: int) -> Iterator[tuple[Connection, int, bytes]]:

@@ -240,7 +240,8 @@ class ViewerNode(Node):
         self._stopping = True
 
     def flush(self, timeout: float) -> None:
-        """Nothing to wait for: the viewer publishes nothing on the ROS side."""
+        """Nothing to wait for: the viewer publishes on the ROS side only a client's
+        setpoints, each superseded by the next."""
 
     def close(self) -> None:
         """Stop the WebSocket server (clients see the connection close) and the workers."""
