@@ -34,6 +34,7 @@ import math
 import os
 import struct
 import sys
+from pathlib import Path
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -50,14 +51,8 @@ from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_nodes import logthrottle
 from twomass_nodes.executor import run_nodes, spin_until
-from twomass_nodes.operate import graph as opgraph
 from twomass_nodes.operate.access import Access
-from twomass_nodes.operate.listener import Listener, StatusSink
-from twomass_nodes.operate.params import ParameterBridge
-from twomass_nodes.operate.playback import PLAYER_STATE, Playback
-from twomass_nodes.operate.publish import SetpointPublisher
-from twomass_nodes.operate.services import make_services
-from twomass_nodes.operate.worker import RosWorker
+from twomass_nodes.operate.desk import ControlDesk
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import LATCHED_QOS
 from twomass_nodes.recorder import _run_id_of, message_class
@@ -66,8 +61,6 @@ from twomass_nodes.simtime import drop_clock_subscription
 __all__ = ["TOKEN_ENV", "VIEW_QOS", "ViewerNode", "forwarded", "main", "message_definition"]
 
 TOKEN_ENV = "TWOMASS_VIEW_TOKEN"
-# Node names that are not the run's: the viewer's own, the CLI's short-lived ones.
-_NOT_THE_RUN = ("/twomass_viewer", "/twomass_cli_")
 
 # Best effort: the writer neither waits for nor resends to this reader, whatever it does.
 # Volatile: no history handed over on a subscribe (a viewer shows what happens now). The
@@ -156,49 +149,25 @@ class ViewerNode(Node):
                              token=os.environ.get(TOKEN_ENV, ""))
         # The viewer keeps no clock of its own: log times come from the messages' stamps.
         drop_clock_subscription(self)
-        self.server: Any = None
-        self.status = StatusSink(lambda: self.server)
-        self._params_worker = RosWorker(f"{self.get_name()}_params")
-        self._verbs_worker = RosWorker(f"{self.get_name()}_verbs", depth=4)
-        self.params = ParameterBridge(self._params_worker, self.access, self.status,
-                                      self._publish_parameters)
-        self._mode: str | None = None
-        publisher = None
-        if allow_publish and self.access.control:
-            publisher = SetpointPublisher(self._publish_reference, self.access, self.status,
-                                          mode=lambda: self._mode,
-                                          stamp=lambda: self._stamp_ns,
-                                          leave_scenario=self._leave_scenario)
-        self._reference_pub: Any = None
-        playback = (Playback(self._params_worker, self.access, lambda: self.server,
-                             self.status) if min(span) >= 0 else None)
-        self._graph_wanted = False
-        self._graph_key: opgraph.GraphKey | None = None
-        caps = [foxglove.Capability.Parameters, foxglove.Capability.Services,
-                foxglove.Capability.ConnectionGraph]
-        if publisher is not None:
-            caps.append(foxglove.Capability.ClientPublish)
-        if playback is not None:
-            caps.append(foxglove.Capability.Time)
-        listener = Listener(self.status, self.access, params=self.params, publisher=publisher,
-                            playback=playback, graph_wanted=self._want_graph)
+        self._stamp_ns = 0
+        self.desk = ControlDesk(self, self.access, allow_publish=allow_publish,
+                                playback=(span[0], span[1]) if min(span) >= 0 else None,
+                                stamp=lambda: self._stamp_ns)
         try:
             self.server = foxglove.start_server(
-                name="twomass", host=host, port=port, capabilities=caps,
-                server_listener=listener, supported_encodings=["json", "cdr"],
-                services=make_services(self._verbs_worker, self.access, self.status),
-                playback_time_range=(span[0], span[1]) if playback is not None else None,
+                name="twomass", host=host, port=port, capabilities=self.desk.capabilities,
+                server_listener=self.desk.listener, supported_encodings=["json", "cdr"],
+                services=self.desk.services, playback_time_range=self.desk.span,
                 tls_cert=cert, tls_key=key)
         except RuntimeError as exc:
-            self._params_worker.close()
-            self._verbs_worker.close()
+            self.desk.close()
             why = str(exc).removeprefix("FoxgloveError: ")
             raise ConfigError(f"viewer: cannot listen on {host}:{port} ({why}; expected a "
                               "free port and an address of this machine)") from None
+        self.desk.server = self.server
         self.url = f"{'wss' if cert else 'ws'}://{host}:{self.server.port}"
         self._forwards: dict[str, _Forward] = {}
         self._warned: set[str] = set()
-        self._stamp_ns = 0
         self._pending: list[tuple[foxglove.Channel, bytes]] = []
         self._run_id: str | None = None
         self._run_info_sub: Any = None
@@ -208,17 +177,6 @@ class ViewerNode(Node):
         self._tap = rclpy.create_node(f"{self.get_name()}_tap", context=self.context,
                                       use_global_arguments=False, enable_rosout=False,
                                       start_parameter_services=False)
-        from rcl_interfaces.msg import ParameterEvent
-        from rclpy.qos import qos_profile_parameter_events
-
-        # Changes made anywhere (twomass use, param set) reach subscribed clients at once.
-        self.create_subscription(ParameterEvent, "/parameter_events", self.params.on_event,
-                                 qos_profile_parameter_events)
-        if playback is not None:
-            from std_msgs.msg import String
-
-            self.create_subscription(String, PLAYER_STATE,
-                                     lambda m: playback.on_state(m.data), LATCHED_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery, self._discover, clock=steady)
         self.create_timer(_SINK_POLL, self._follow_clients, clock=steady)
@@ -246,8 +204,7 @@ class ViewerNode(Node):
     def close(self) -> None:
         """Stop the WebSocket server (clients see the connection close) and the workers."""
         self.server.stop()
-        self._params_worker.close()
-        self._verbs_worker.close()
+        self.desk.close()
         self._tap.destroy_node()
 
     def destroy_node(self) -> None:
@@ -259,14 +216,7 @@ class ViewerNode(Node):
 
     def _discover(self) -> None:
         """Advertise new forwarded topics; follow the run's nodes and its graph."""
-        self.params.follow(f for f in (_fqn(n, ns) for n, ns in
-                                       self.get_node_names_and_namespaces())
-                           if not _not_the_run(f))
-        if self._graph_wanted:
-            key = opgraph.graph_key(self, _not_the_run)
-            if key != self._graph_key:
-                self._graph_key = key
-                self.server.publish_connection_graph(opgraph.connection_graph(key))
+        self.desk.look()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._forwards or not forwarded(topic) or not types:
                 continue
@@ -355,7 +305,7 @@ class ViewerNode(Node):
         self._pending.clear()
 
     def _on_run_info(self, channel: foxglove.Channel, raw: bytes) -> None:
-        self._mode = _mode_of(raw)
+        self.desk.mode = _mode_of(raw)
         run_id = _run_id_of(raw)
         if self._run_id is not None and run_id != self._run_id:
             self.server.clear_session()
@@ -364,50 +314,6 @@ class ViewerNode(Node):
         self._run_id = run_id
         if channel.has_sinks():
             self._log_unstamped(channel, raw)
-
-
-    # -- operating --------------------------------------------------------------------
-
-    def _publish_parameters(self, params: list[foxglove.Parameter]) -> None:
-        if self.server is not None and params:
-            self.server.publish_parameter_values(params)
-
-    def _want_graph(self, wanted: bool) -> None:
-        """A client follows the graph (or none does any more): sent at the next look."""
-        self._graph_wanted = wanted
-        self._graph_key = None
-
-    def _publish_reference(self, raw: bytes) -> None:
-        """A client's setpoint (an SDK thread): CDR on /twomass/reference."""
-        if self._reference_pub is None:
-            from sensor_msgs.msg import JointState
-
-            from twomass_nodes.qos import SAMPLE_QOS
-
-            self._reference_pub = self.create_publisher(JointState, topics.REFERENCE,
-                                                        SAMPLE_QOS)
-        self._reference_pub.publish(raw)
-
-    def _leave_scenario(self) -> None:
-        """The reference node stops publishing the scenario's w_ref (a manual setpoint)."""
-        from twomass_nodes.paramclient import set_parameter
-
-        def job(node: Node, ex: Executor) -> None:
-            try:
-                set_parameter(node, ex, "/reference", "follow_scenario", "false")
-            except ConfigError as exc:
-                self.status(f"the reference node keeps its scenario: {exc}",
-                            foxglove.websocket.StatusLevel.Warning)
-
-        self._params_worker.submit(job)
-
-
-def _fqn(name: str, ns: str) -> str:
-    return f"{ns.rstrip('/')}/{name}" if ns not in ("", "/") else f"/{name}"
-
-
-def _not_the_run(fqn: str) -> bool:
-    return fqn.startswith(_NOT_THE_RUN)
 
 
 def _mode_of(raw: bytes) -> str | None:
@@ -428,7 +334,7 @@ def _read_pem(path: str, name: str) -> bytes | None:
     if not path:
         return None
     try:
-        data = open(path, "rb").read()  # noqa: SIM115  (small, read once)
+        data = Path(path).read_bytes()
     except OSError as exc:
         raise ConfigError(f"viewer: {name} '{path}': {exc.strerror} (expected a PEM "
                           "file)") from None
