@@ -34,9 +34,9 @@ import math
 import os
 import struct
 import sys
-from pathlib import Path
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import foxglove
