@@ -58,9 +58,9 @@ class Playback:
 
     def _now(self, did_seek: bool = False) -> PlaybackState:
         with self._lock:
-            return PlaybackState(status=_STATUS.get(self.state, PlaybackStatus.Paused),
-                                 current_time=self.t, playback_speed=self.rate,
-                                 did_seek=did_seek, request_id=None)
+            # status, current_time, playback_speed, did_seek, request_id (the SDK sets it)
+            return PlaybackState(_STATUS.get(self.state, PlaybackStatus.Paused), self.t,
+                                 self.rate, did_seek, None)
 
     def on_state(self, raw: str) -> None:
         """The player's ``~/state`` (main thread): time to every client, a change of
