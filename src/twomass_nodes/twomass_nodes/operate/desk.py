@@ -78,12 +78,25 @@ class ControlDesk:
                                  graph_wanted=self._want_graph)
         self.services = make_services(self._verbs_worker, access, self.status)
         # Changes made anywhere (twomass use, param set) reach subscribed clients at once.
-        node.create_subscription(ParameterEvent, "/parameter_events", self.params.on_event,
+        node.create_subscription(ParameterEvent, "/parameter_events",
+                                 self._guarded(self.params.on_event),
                                  qos_profile_parameter_events)
         if self.playback is not None:
             pb = self.playback
-            node.create_subscription(String, PLAYER_STATE, lambda m: pb.on_state(m.data),
+            node.create_subscription(String, PLAYER_STATE,
+                                     self._guarded(lambda m: pb.on_state(m.data)),
                                      LATCHED_QOS)
+
+    def _guarded(self, fn: Callable[[Any], None]) -> Callable[[Any], None]:
+        """A callback of the viewer's executor: a fault of ours is a status, and the
+        viewer goes on forwarding (an exception would end its spin)."""
+        def run(msg: Any) -> None:
+            try:
+                fn(msg)
+            except Exception as exc:
+                self.status(f"internal error: {type(exc).__name__}: {exc}",
+                            foxglove.websocket.StatusLevel.Error)
+        return run
 
     @property
     def capabilities(self) -> list[Any]:

@@ -51,7 +51,12 @@ def to_foxglove(name: str, value: Any) -> foxglove.Parameter:
     """A ROS parameter's Python value as a Foxglove parameter (arrays as lists)."""
     if isinstance(value, (array.array, tuple)):
         value = list(value)
-    return foxglove.Parameter(name, value=value)
+    if isinstance(value, list) and value and isinstance(value[0], bytes):
+        value = b"".join(value)  # a ROS byte array comes as a list of one-byte bytes
+    try:
+        return foxglove.Parameter(name, value=value)
+    except (TypeError, ValueError, OverflowError):
+        return foxglove.Parameter(name, value=str(value))  # shown, if not as its type
 
 
 class ParameterBridge:
@@ -93,7 +98,7 @@ class ParameterBridge:
         try:
             names = list_parameters(node, ex, fqn, LOAD_TIMEOUT)
             values = get_parameters(node, ex, fqn, names, LOAD_TIMEOUT) if names else {}
-        except ConfigError:
+        except Exception:  # gone, silent, or an answer we cannot read: asked again later
             with self._lock:
                 self._loading.discard(fqn)
                 self._retry[fqn] = time.monotonic() + RETRY
