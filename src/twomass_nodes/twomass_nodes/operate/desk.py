@@ -62,7 +62,7 @@ class ControlDesk:
         self._verbs_worker = RosWorker(f"{name}_verbs", depth=4)
         self.params = ParameterBridge(self._params_worker, access, self.status,
                                       self._publish_parameters)
-        self.publisher = None
+        self.publisher: SetpointPublisher | None = None
         if allow_publish and access.control:
             self.publisher = SetpointPublisher(self._publish_reference, access, self.status,
                                                mode=lambda: self.mode, stamp=stamp,
