@@ -34,7 +34,8 @@ from twomass_nodes.paramclient import get_parameters, list_parameters, set_param
 __all__ = ["ParameterBridge", "split_name", "to_foxglove"]
 
 LOAD_TIMEOUT = 2.0  # s for a new node's parameter services to answer
-RETRY = 2.0  # s before a node that did not answer is asked again
+RETRY = 2.0  # s before a node that did not answer is asked again (doubled each time)
+RETRY_MAX = 60.0  # s
 SET_WAIT = 5.0  # s a client's set waits for the node's answer
 Status = Callable[[str, "foxglove.websocket.StatusLevel"], None]
 
@@ -72,6 +73,7 @@ class ParameterBridge:
         self._nodes: dict[str, set[str]] = {}  # node -> its parameter names
         self._loading: set[str] = set()
         self._retry: dict[str, float] = {}  # node -> when to ask again
+        self._waits: dict[str, float] = {}  # node -> how long it waits before that
 
     # -- reading ------------------------------------------------------------------------
 
@@ -101,11 +103,15 @@ class ParameterBridge:
         except Exception:  # gone, silent, or an answer we cannot read: asked again later
             with self._lock:
                 self._loading.discard(fqn)
-                self._retry[fqn] = time.monotonic() + RETRY
+                # Ever later: a node without parameter services must not keep the worker.
+                wait = min(self._waits.get(fqn, RETRY / 2) * 2, RETRY_MAX)
+                self._waits[fqn] = wait
+                self._retry[fqn] = time.monotonic() + wait
             return
         with self._lock:
             self._loading.discard(fqn)
             self._retry.pop(fqn, None)
+            self._waits.pop(fqn, None)
             self._nodes[fqn] = set(values)
             for p, v in values.items():
                 self._values[f"{fqn}.{p}"] = v
