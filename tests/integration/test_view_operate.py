@@ -55,7 +55,7 @@ def test_feedback_set_from_foxglove_switches_at_one_sample_bumpless(
     reaches the subscribed client within 0.5 s."""
     bag, port = tmp_path / "swap.bag", free_port()
     g: GraphProcess = launch_graph(
-        "--scenario", str(_scenario(tmp_path, 3.0)), "--plant", "rig", "--feedback", "none",
+        "--scenario", str(_scenario(tmp_path, 5.0)), "--plant", "rig", "--feedback", "none",
         "--estimators", "kalman", "--rate", "1", "--record", str(bag), "--view",
         "--view-port", str(port))
     with connected(port, g) as client:
@@ -79,7 +79,7 @@ def test_feedback_set_from_foxglove_switches_at_one_sample_bumpless(
     run = read_run(bag)
     cmd = run.topic(topics.COMMAND)
     t, me_ref, frames = cmd.t_ns, cmd["me_ref"], list(cmd.frame_ids)
-    assert t[0] == 0 and (np.diff(t) == 1_000_000).all() and len(t) == 3000
+    assert t[0] == 0 and (np.diff(t) == 1_000_000).all() and len(t) == 5000
     changes = [i for i in range(1, len(frames)) if frames[i] != frames[i - 1]]
     assert [(frames[i - 1], frames[i]) for i in changes] == [("none", "kalman")]
     i = changes[0]

@@ -287,6 +287,8 @@ class Player:
     def _play_once(self) -> None:
         """Play from the start offset to the end, following seeks."""
         start: int | None = self.start_ns + int(self.opts.start_offset * 1e9)
+        if self._seek is not None:  # asked for before playing began
+            start = self._seek
         while start is not None and not self._done:
             self._seek = None
             self._ended = False
