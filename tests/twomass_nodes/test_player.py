@@ -8,7 +8,7 @@ from typing import Any
 import pytest
 
 from tests.conftest import REPO
-from twomass_nodes.player import MAX_RATE, PlayOptions, Player
+from twomass_nodes.player import MAX_RATE, Player, PlayOptions
 
 BAG = REPO / "bags" / "step_kalman.bag"
 
