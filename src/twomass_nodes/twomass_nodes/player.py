@@ -18,6 +18,7 @@ Messages go out as they are in the bag, byte for byte, whatever the speed.
 
 from __future__ import annotations
 
+import functools
 import select
 import sys
 import threading
@@ -203,11 +204,11 @@ class Player:
                         or not MIN_RATE <= v <= MAX_RATE:
                     return refuse(f"rate {v!r}: expected a factor from {MIN_RATE:g} to "
                                   f"{MAX_RATE:g} (1 = real time)")
-                todo.append(lambda v=float(v): self._set_rate(v))
+                todo.append(functools.partial(self._set_rate, float(v)))
             elif p.name == "paused":
                 if not isinstance(v, bool):
                     return refuse(f"paused {v!r}: expected true or false")
-                todo.append(lambda v=v: self.set_paused(v))
+                todo.append(functools.partial(self.set_paused, v))
             elif p.name == "seek_to":
                 if isinstance(v, bool) or not isinstance(v, int):
                     return refuse(f"seek_to {v!r}: expected a log time in ns")
@@ -216,7 +217,7 @@ class Player:
                 if not self.start_ns <= v <= self.end_ns:
                     return refuse(f"seek_to {v}: expected a log time from {self.start_ns} "
                                   f"to {self.end_ns} ns (the bag's)")
-                todo.append(lambda v=v: self._set_seek(v))
+                todo.append(functools.partial(self._set_seek, v))
         for do in todo:
             do()
         return SetParametersResult(successful=True)

@@ -14,6 +14,7 @@ clients as a status naming the node's reason, and the value stays as it was.
 from __future__ import annotations
 
 import array
+import functools
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -90,12 +91,12 @@ class ParameterBridge:
             self._loading.update(new)
         for fqn in new:
             try:
-                self._worker.submit(lambda node, ex, fqn=fqn: self._load(node, ex, fqn))
+                self._worker.submit(functools.partial(self._load, fqn))
             except Busy:
                 with self._lock:
                     self._loading.discard(fqn)
 
-    def _load(self, node: Node, ex: Executor, fqn: str) -> None:
+    def _load(self, fqn: str, node: Node, ex: Executor) -> None:
         """Worker: read every parameter of ``fqn`` and hand them to subscribed clients."""
         try:
             names = list_parameters(node, ex, fqn, LOAD_TIMEOUT)
