@@ -30,7 +30,8 @@ from twomass_nodes.operate.access import Access
 __all__ = ["W_REF_MAX", "SetpointPublisher", "decode_setpoint"]
 
 W_REF_MAX = 1.5  # p.u.: a setpoint beyond it is refused (1 = nominal speed)
-MIN_PERIOD = 0.01  # s between two setpoints of one channel; faster ones are dropped
+RATE = 100.0  # setpoints a second per channel, on average; beyond it they are dropped
+BURST = 20  # setpoints a channel may send at once
 Status = Callable[[str, "foxglove.websocket.StatusLevel"], None]
 
 
@@ -75,8 +76,7 @@ class SetpointPublisher:
         self._publish, self._access, self._status = publish, access, status
         self._mode, self._stamp, self._leave = mode, stamp, leave_scenario
         self._channels: dict[tuple[int, int], str] = {}
-        self._last: dict[tuple[int, int], float] = {}
-        self._warned: set[tuple[int, int]] = set()
+        self._bucket: dict[tuple[int, int], tuple[float, float]] = {}  # (tokens, when)
         self._codec = JointStateCodec(topics.REFERENCE_NAMES)
         self._left_scenario = False
         self._lock = threading.Lock()
@@ -103,17 +103,23 @@ class SetpointPublisher:
         """The client withdrew the channel."""
         with self._lock:
             self._channels.pop((client, channel_id), None)
-            self._last.pop((client, channel_id), None)
+            self._bucket.pop((client, channel_id), None)
 
     def data(self, client: int, channel_id: int, data: bytes) -> None:
         """One setpoint: checked, then published (a bad one gets a status, once per kind)."""
         key = (client, channel_id)
         with self._lock:
             encoding = self._channels.get(key)
+            if encoding is None:
+                return  # not taken (said so at advertise)
+            # A token bucket: a person's bursts pass, a flood is dropped.
             now = time.monotonic()
-            if encoding is None or now - self._last.get(key, -math.inf) < MIN_PERIOD:
-                return  # not taken (said so at advertise), or faster than a person types
-            self._last[key] = now
+            tokens, then = self._bucket.get(key, (float(BURST), now))
+            tokens = min(float(BURST), tokens + (now - then) * RATE)
+            if tokens < 1.0:
+                self._bucket[key] = (tokens, now)
+                return
+            self._bucket[key] = (tokens - 1.0, now)
         error = foxglove.websocket.StatusLevel.Error
         mode = self._mode()
         if mode != "realtime":
