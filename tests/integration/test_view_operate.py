@@ -306,6 +306,8 @@ def test_network_address_is_read_only_without_allow_control(ros_domain: int) -> 
             client.until(lambda: "twomass/use" in client.services, 10, "the services")
             res = client.call("twomass/use", {"name": "kalman"})
             assert isinstance(res, dict) and not res["ok"] and "read-only" in res["message"]
+            listed = client.call("twomass/estimator/list", {}, timeout=60)
+            assert isinstance(listed, dict) and "read-only" not in listed["message"]
     finally:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
@@ -321,7 +323,9 @@ def test_token_unlocks_control_per_client(ros_domain: int) -> None:
     try:
         with connected(port, proc) as client:
             client.until(lambda: "twomass/use" in client.services, 20, "the services")
-            res = client.call("twomass/use", {"name": "kalman"})
+            # A verb that changes nothing on any graph (the machine may be shared).
+            stop = {"name": "nosuch_estimator"}
+            res = client.call("twomass/estimator/stop", stop)
             assert isinstance(res, dict) and "give the token first" in res["message"]
             client.set_parameters({"twomass.token": "wrong"}, rid="t1")
             client.until(lambda: "wrong token" in client.errors(), 10, "wrong token")
@@ -329,10 +333,10 @@ def test_token_unlocks_control_per_client(ros_domain: int) -> None:
             client.until(lambda: any("token accepted" in m for _, m in client.statuses), 10,
                          "token accepted")
             assert "twomass.token" not in client.params
-            res = client.call("twomass/use", {"name": "kalman"}, timeout=60)
-            # No graph runs: refused for that, no longer for the token.
+            res = client.call("twomass/estimator/stop", stop, timeout=60)
+            # Refused for what the CLI refuses it for, no longer for the token.
             assert isinstance(res, dict) and not res["ok"] and "token" not in res["message"]
-            assert "no controller" in res["message"]
+            assert "nosuch_estimator" in res["message"]
     finally:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
