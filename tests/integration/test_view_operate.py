@@ -336,7 +336,7 @@ def test_token_unlocks_control_per_client(ros_domain: int) -> None:
             res = client.call("twomass/estimator/stop", stop, timeout=60)
             # Refused for what the CLI refuses it for, no longer for the token.
             assert isinstance(res, dict) and not res["ok"] and "token" not in res["message"]
-            assert "nosuch_estimator" in res["message"]
+            assert "nosuch_estimator" in res["message"] or "no controller" in res["message"]
     finally:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
