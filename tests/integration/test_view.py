@@ -317,6 +317,10 @@ def test_view_advertises_a_topic_that_appears_later(view_env: dict[str, str],
     (["view", "--host", ""], "expected an address to listen on"),
     (["launch", "--scenario", "closed_loop", "--view", "--view-port", "-1"],
      "--view-port -1: expected a TCP port"),
+    (["view", "--tls-cert", "nope.pem", "--tls-key", "nope.pem"],
+     "--tls-cert nope.pem: no such file (expected a PEM file)"),
+    (["view", "--tls-cert", "nope.pem"], "--tls-cert and --tls-key go together"),
+    (["view", "--token", ""], "--token '': expected a secret string"),
 ])
 def test_bad_view_options_are_one_line(args: list[str], expected: str,
                                        view_env: dict[str, str]) -> None:

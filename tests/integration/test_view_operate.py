@@ -135,9 +135,9 @@ def _bag_of(tmp_path: Path, seconds: float) -> Path:
 
 
 def test_timeline_seeks_a_played_bag(ros_domain: int, tmp_path: Path) -> None:
-    """``twomass bag play --view --paused``: a seek to t = 2 s from the timeline plays from
-    there on, each message the bag's bytes with its log time; the server's time follows;
-    a pause is answered as paused."""
+    """``twomass bag play --view --paused``: a seek to t = 2 s at twice the speed from the
+    timeline plays from there on, each message the bag's bytes with its log time; the
+    server's time follows; a pause is answered as paused."""
     bag, port = _bag_of(tmp_path, 3.0), free_port()
     reader = open_reader(bag)
     try:
@@ -157,11 +157,14 @@ def test_timeline_seeks_a_played_bag(ros_domain: int, tmp_path: Path) -> None:
             client.subscribe([topics.STATE])
             client.read_for(1.0)
             seek = start + 2_000_000_000
-            client.playback_request(0, 1.0, seek, "seek")
+            client.playback_request(0, 2.0, seek, "seek")
             client.until(lambda: any(p["request_id"] == "seek" for p in client.playback), 20,
                          "the answer to the seek")
             answer = next(p for p in client.playback if p["request_id"] == "seek")
-            assert answer["did_seek"] and answer["t"] == seek
+            assert answer["did_seek"] and answer["t"] == seek and answer["speed"] == 2.0
+            # The player took the speed: its own state says so.
+            client.until(lambda: any(p["request_id"] is None and p["speed"] == 2.0
+                                     for p in client.playback), 10, "the player at 2x")
             last = max(want)
             client.until(lambda: any(t == last for t, _ in client.frames[topics.STATE]), 30,
                          "the bag's end")
@@ -278,6 +281,42 @@ def _network_address() -> str | None:
         except OSError:
             return None
     return None if addr.startswith("127.") else addr
+
+
+def test_tls_viewer_serves_wss(ros_domain: int, tmp_path: Path) -> None:
+    """--tls-cert/--tls-key: the viewer speaks wss:// with that certificate (and says so)."""
+    import ssl
+
+    from websockets.sync.client import connect
+
+    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
+    made = subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes",
+                           "-keyout", str(key), "-out", str(cert), "-days", "1", "-subj",
+                           "/CN=127.0.0.1"], capture_output=True, text=True, check=False)
+    if made.returncode != 0:
+        pytest.skip(f"openssl cannot make a certificate: {made.stderr.strip()}")
+    port = free_port()
+    proc = _view(["--port", str(port), "--tls-cert", str(cert), "--tls-key", str(key)])
+    ctx = ssl.create_default_context(cafile=str(cert))
+    ctx.check_hostname = False
+    try:
+        end = time.monotonic() + 60
+        while True:
+            try:
+                ws = connect(f"wss://127.0.0.1:{port}", ssl=ctx, open_timeout=5,
+                             subprotocols=["foxglove.sdk.v1"])  # type: ignore[list-item]
+                break
+            except (OSError, TimeoutError):
+                assert proc.poll() is None and time.monotonic() < end, "no wss server"
+                time.sleep(0.2)
+        with ws:
+            info = json.loads(ws.recv(timeout=10))
+            assert info["op"] == "serverInfo"
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, f"{out}\n{err}"
+    assert f"wss://127.0.0.1:{port}" in out
 
 
 def _view(args: list[str]) -> subprocess.Popen[str]:
