@@ -1,4 +1,5 @@
-"""``twomass view``: the running graph live in Foxglove (a Foxglove WebSocket server).
+"""``twomass view``: the running graph live in Foxglove (a Foxglove WebSocket server),
+shown and operated (parameters, estimator verbs, a setpoint; docs/view.md).
 
 Also the ``--view`` option of ``twomass launch`` and ``twomass bag play``: the viewer
 then runs as a process of its own beside the graph or the player, started before and
@@ -108,6 +109,8 @@ def _run(args: argparse.Namespace) -> int:
     for option, path in (("--tls-cert", args.tls_cert), ("--tls-key", args.tls_key)):
         if path is not None and not os.path.isfile(path):
             raise ConfigError(f"{option} {path}: no such file (expected a PEM file)")
+    if args.token is None:
+        args.token = os.environ.get(viewer.TOKEN_ENV) or None  # unseen by ps
     if args.token is not None and not args.token.strip():
         raise ConfigError("--token '': expected a secret string (e.g. from 'openssl rand "
                           "-hex 16')")
@@ -137,8 +140,9 @@ def _run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``view``."""
-    p = sub.add_parser("view", help="serve the running graph's topics to Foxglove (Foxglove "
-                       "WebSocket server) until Ctrl-C")
+    p = sub.add_parser("view", help="serve the running graph to Foxglove (a Foxglove "
+                       "WebSocket server) until Ctrl-C: its topics, every node's "
+                       "parameters, the estimator verbs as services")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default "
                    "127.0.0.1; 0.0.0.0 for every interface)")
     p.add_argument("--port", type=int, default=DEFAULT_PORT,
@@ -149,7 +153,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--allow-publish", action="store_true", help="let a client publish "
                    "/twomass/reference, a manual speed setpoint (real-time runs)")
     p.add_argument("--token", default=None, help="a client must set the parameter "
-                   "twomass.token to this before it may change anything")
+                   "twomass.token to this before it may change anything (or the "
+                   "environment variable TWOMASS_VIEW_TOKEN, which ps does not show)")
     p.add_argument("--tls-cert", default=None, metavar="PEM", help="serve wss:// with this "
                    "certificate (with --tls-key)")
     p.add_argument("--tls-key", default=None, metavar="PEM", help="the certificate's "
