@@ -54,7 +54,7 @@ _RCLPY_PARAMS = ("use_sim_time", "start_type_description_service")
 _NODE_PARAMS: dict[str, tuple[str, ...]] = {
     "twomass-plant": ("mode", "scenario", "preset", "rate", "keep_running", "timeout",
                       "running", "command_timeout", "recorder_window"),
-    "twomass-reference": ("mode", "scenario", "Ts"),
+    "twomass-reference": ("mode", "scenario", "Ts", "follow_scenario"),
     "twomass-controller": ("mode", "scenario", "feedback", "feedback_fallback",
                            "feedback_timeout"),
     "twomass-estimator": ("mode", "estimator", "model", "preset", "Ts", "autostart",
