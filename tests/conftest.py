@@ -32,6 +32,7 @@ SLOW_FIRST = (
     "tests/integration/test_two_hosts.py",
     "tests/twomass_cli/test_report.py",
     "tests/integration/test_view.py",
+    "tests/integration/test_view_operate.py",
     "tests/test_colcon.py",
     "tests/integration/test_feedback_swap.py",
     "tests/test_docker.py::test_compose_commands_run_the_demo",
