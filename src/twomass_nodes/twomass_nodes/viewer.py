@@ -13,18 +13,30 @@ Log time of a message: the ``header.stamp`` of stamped types (t_k in lockstep, s
 plots run on the rig's time), else the last stamp seen. A new run on
 ``/twomass/run_info`` starts a new session in the clients (time starts again at 0).
 
+Operating (``twomass_nodes.operate``): every node's parameters, the estimator verbs as
+services, the connection graph, with ``allow_publish`` a client's speed setpoint, and
+with ``playback_start``/``playback_end`` (``bag play --view``) the timeline. On an
+address other than loopback, control needs ``allow_control``; a token in the
+environment variable TWOMASS_VIEW_TOKEN (never a ROS parameter, which any node could
+read) unlocks it per client.
+
 Parameters: ``host``, ``port`` (0: any free port; the URL goes to stdout),
-``discovery_period`` (s). SIGINT or SIGTERM stops the server.
+``discovery_period`` (s), ``allow_control``, ``allow_publish``, ``tls_cert`` and
+``tls_key`` (PEM files), ``playback_start``/``playback_end`` (ns). SIGINT or SIGTERM
+stops the server.
 """
 
 from __future__ import annotations
 
 import functools
+import json
 import math
+import os
 import struct
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import foxglove
@@ -39,12 +51,16 @@ from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_nodes import logthrottle
 from twomass_nodes.executor import run_nodes, spin_until
+from twomass_nodes.operate.access import Access
+from twomass_nodes.operate.desk import ControlDesk
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import LATCHED_QOS
 from twomass_nodes.recorder import _run_id_of, message_class
 from twomass_nodes.simtime import drop_clock_subscription
 
-__all__ = ["VIEW_QOS", "ViewerNode", "forwarded", "main", "message_definition"]
+__all__ = ["TOKEN_ENV", "VIEW_QOS", "ViewerNode", "forwarded", "main", "message_definition"]
+
+TOKEN_ENV = "TWOMASS_VIEW_TOKEN"
 
 # Best effort: the writer neither waits for nor resends to this reader, whatever it does.
 # Volatile: no history handed over on a subscribe (a viewer shows what happens now). The
@@ -109,22 +125,49 @@ class ViewerNode(Node):
                                  "server (0: any free port)", lo=0, hi=65535))
         discovery = float(declare_value(self, "discovery_period", 0.5, "seconds between two "
                                         "looks for new topics", unit="s", lo=1e-3, hi=3600.0))
+        allow_control = bool(declare_value(self, "allow_control", False, "on an address "
+                                           "other than loopback: let clients set "
+                                           "parameters, call services and publish"))
+        allow_publish = bool(declare_value(self, "allow_publish", False, "let a client "
+                                           "publish /twomass/reference (real time)"))
+        tls = [str(declare_value(self, k, "", f"PEM file of the server's TLS {what} "
+                                 "(with the other: wss:// only)"))
+               for k, what in (("tls_cert", "certificate"), ("tls_key", "private key"))]
+        span = [int(declare_value(self, k, -1, f"{what} of the played bag [ns] (twomass bag "
+                                  "play --view: the timeline; -1: live)"))
+                for k, what in (("playback_start", "start"), ("playback_end", "end"))]
         refuse_undeclared_overrides(self)
         if not host.strip():
             raise ConfigError("viewer: parameter 'host' is empty (expected an address, e.g. "
                               "127.0.0.1)")
+        cert, key = (_read_pem(path, name) for path, name in zip(
+            tls, ("tls_cert", "tls_key"), strict=True))
+        if (cert is None) != (key is None):
+            raise ConfigError("viewer: tls_cert and tls_key go together (expected both PEM "
+                              "files, or neither)")
+        self.access = Access(host, allow_control=allow_control,
+                             token=os.environ.get(TOKEN_ENV, ""))
         # The viewer keeps no clock of its own: log times come from the messages' stamps.
         drop_clock_subscription(self)
+        self._stamp_ns = 0
+        self.desk = ControlDesk(self, self.access, allow_publish=allow_publish,
+                                playback=(span[0], span[1]) if min(span) >= 0 else None,
+                                stamp=lambda: self._stamp_ns)
         try:
-            self.server = foxglove.start_server(name="twomass", host=host, port=port)
+            self.server = foxglove.start_server(
+                name="twomass", host=host, port=port, capabilities=self.desk.capabilities,
+                server_listener=self.desk.listener, supported_encodings=["json", "cdr"],
+                services=self.desk.services, playback_time_range=self.desk.span,
+                tls_cert=cert, tls_key=key)
         except RuntimeError as exc:
+            self.desk.close()
             why = str(exc).removeprefix("FoxgloveError: ")
             raise ConfigError(f"viewer: cannot listen on {host}:{port} ({why}; expected a "
                               "free port and an address of this machine)") from None
-        self.url = f"ws://{host}:{self.server.port}"
+        self.desk.server = self.server
+        self.url = f"{'wss' if cert else 'ws'}://{host}:{self.server.port}"
         self._forwards: dict[str, _Forward] = {}
         self._warned: set[str] = set()
-        self._stamp_ns = 0
         self._pending: list[tuple[foxglove.Channel, bytes]] = []
         self._run_id: str | None = None
         self._run_info_sub: Any = None
@@ -144,6 +187,9 @@ class ViewerNode(Node):
         """Say where the server listens, then serve until SIGINT/SIGTERM."""
         print(f"twomass view: Foxglove WebSocket server on {self.url} (in Foxglove: Open "
               f"connection, Foxglove WebSocket, {self.url})", flush=True)
+        notice = self.access.notice()
+        if notice:
+            print(f"twomass view: {notice}", file=sys.stderr, flush=True)
         spin_until(executor, lambda: self._stopping, math.inf)
         return 0
 
@@ -152,11 +198,13 @@ class ViewerNode(Node):
         self._stopping = True
 
     def flush(self, timeout: float) -> None:
-        """Nothing to wait for: the viewer publishes nothing on the ROS side."""
+        """Nothing to wait for: the viewer publishes on the ROS side only a client's
+        setpoints, each superseded by the next."""
 
     def close(self) -> None:
-        """Stop the WebSocket server (clients see the connection close)."""
+        """Stop the WebSocket server (clients see the connection close) and the workers."""
         self.server.stop()
+        self.desk.close()
         self._tap.destroy_node()
 
     def destroy_node(self) -> None:
@@ -167,7 +215,8 @@ class ViewerNode(Node):
     # -- topics -----------------------------------------------------------------------
 
     def _discover(self) -> None:
-        """Advertise forwarded topics that have a publisher and no channel yet."""
+        """Advertise new forwarded topics; follow the run's nodes and its graph."""
+        self.desk.look()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._forwards or not forwarded(topic) or not types:
                 continue
@@ -256,6 +305,7 @@ class ViewerNode(Node):
         self._pending.clear()
 
     def _on_run_info(self, channel: foxglove.Channel, raw: bytes) -> None:
+        self.desk.mode = _mode_of(raw)
         run_id = _run_id_of(raw)
         if self._run_id is not None and run_id != self._run_id:
             self.server.clear_session()
@@ -264,6 +314,34 @@ class ViewerNode(Node):
         self._run_id = run_id
         if channel.has_sinks():
             self._log_unstamped(channel, raw)
+
+
+def _mode_of(raw: bytes) -> str | None:
+    """The run's mode from its /twomass/run_info record (CDR of a std_msgs/String)."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+
+    try:
+        rec = json.loads(deserialize_message(raw, String).data)
+    except (ValueError, TypeError):
+        return None
+    mode = rec.get("mode") if isinstance(rec, dict) else None
+    return str(mode) if mode else None
+
+
+def _read_pem(path: str, name: str) -> bytes | None:
+    """The bytes of a PEM file parameter; None when it is empty."""
+    if not path:
+        return None
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"viewer: {name} '{path}': {exc.strerror} (expected a PEM "
+                          "file)") from None
+    if b"-----BEGIN" not in data:
+        raise ConfigError(f"viewer: {name} '{path}': not a PEM file (expected -----BEGIN "
+                          "...)")
+    return data
 
 
 def _never(_raw: bytes) -> None:
