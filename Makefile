@@ -71,7 +71,7 @@ lint: $(STAMP)
 
 # The suite on two workers, one per core (three graphs at once starved the real-time
 # tests under load); how the tests are spread: tests/conftest.py.
-WORKERS ?= -n 2 --dist loadgroup
+WORKERS ?= -n 2 --dist loadfile
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
 # kernels off: green here is green on a CPU without AVX-512 or AVX2 (docs/development.md).

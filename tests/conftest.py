@@ -5,9 +5,11 @@ gives every test its own DDS domain (``ros_domain``), graphs and nodes as real
 processes (``launch_graph``, ``start_node``) and the test's own rclpy node
 (``ros_client``). ``ros_env`` is the environment those processes get.
 
-``make test`` runs the suite on pytest-xdist workers (``--dist loadgroup``): the slowest
-tests start first, and the tests of a module with a module-scoped fixture (a bag that
-they all read, a colcon build) stay on one worker, so that the fixture is made once.
+``make test`` runs the suite on pytest-xdist workers (``--dist loadfile``): the slowest
+tests start first, and each test module stays on one worker, so that a module-scoped
+fixture (a bag its tests all read, a colcon build, the README's run) is made once.
+(pytest-xdist's ``loadgroup`` cannot do it with this pytest: it renames a test by an
+attribute pytest 9 no longer reads, so ``xdist_group`` marks group nothing.)
 """
 
 from __future__ import annotations
@@ -30,7 +32,6 @@ BIN = Path(sys.executable).parent
 SLOW_FIRST = (
     "tests/test_readme.py::test_readme_examples_run",
     "tests/integration/test_two_hosts.py",
-    "tests/twomass_cli/test_report.py",
     "tests/integration/test_view.py",
     "tests/integration/test_view_operate.py",
     "tests/test_colcon.py",
@@ -45,18 +46,9 @@ def _rank(item: pytest.Item) -> int:
                 len(SLOW_FIRST))
 
 
-@pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the xdist_group marks
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Slowest first; a module's tests that share a module-scoped fixture in one group."""
+    """Slowest first (pytest-xdist hands out the modules in this order)."""
     items.sort(key=_rank)  # stable: the rest keeps its order
-    for item in items:
-        # pytest has no public accessor for an item's fixture definitions.
-        info = getattr(item, "_fixtureinfo", None)
-        defs = info.name2fixturedefs.values() if info is not None else ()
-        if "readme_folder" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("readme"))  # one README run per worker
-        elif any(d[-1].scope in ("module", "class") for d in defs):
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
 @pytest.fixture
@@ -90,15 +82,4 @@ def one_line_error(proc: subprocess.CompletedProcess[str], *words: str) -> str:
 def cli() -> object:
     """The ``run_cli`` helper."""
     return run_cli
-
-
-@pytest.fixture(scope="session")
-def readme_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The folder the README's examples ran in, in order, as a user runs them: once, for
-    the README's test and for those that check what an example made (the report)."""
-    from tests.test_readme import run_readme
-
-    folder = tmp_path_factory.mktemp("readme")
-    run_readme(folder)
-    return folder
 

@@ -18,11 +18,17 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
 from tests.conftest import REPO, next_domain_id
+from tests.twomass_cli.report_checks import (
+    every_step_wrote_its_files,
+    html_is_self_contained,
+    markdown_has_every_table_and_plot,
+)
 
 README = REPO / "README.md"
 BIN = Path(sys.executable).parent
@@ -128,6 +134,15 @@ def test_readme_links_and_documentation_list() -> None:
         assert f"]({page})" in text, f"README's documentation list lacks {page}"
 
 
+@pytest.fixture(scope="module")
+def readme_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The folder the README's examples ran in, in order, as a user runs them: once, for
+    the tests below (``--dist loadfile`` keeps this module on one worker)."""
+    folder = tmp_path_factory.mktemp("readme")
+    run_readme(folder)
+    return folder
+
+
 @pytest.mark.timeout(3600)
 def test_readme_examples_run(readme_folder: Path) -> None:
     """Every command line of the README's ```sh blocks exits 0, in order, in an empty folder."""
@@ -175,3 +190,12 @@ def run_readme(folder: Path) -> None:
             assert code == 0, f"{line} ended with {code}:\n{out}"
     for seconds, cmd in sorted(timings, reverse=True)[:8]:
         print(f"{seconds:6.1f} s  {cmd}")
+
+
+@pytest.mark.timeout(3600)
+@pytest.mark.parametrize("check", [every_step_wrote_its_files,
+                                   markdown_has_every_table_and_plot, html_is_self_contained])
+def test_the_report_the_readme_made(readme_folder: Path, check: Callable[[Path], None]) -> None:
+    """``twomass report --quick --out report/`` of the README: its files, tables, page."""
+    check(readme_folder / "report")
+

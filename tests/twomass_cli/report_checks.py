@@ -1,4 +1,8 @@
-"""``twomass report --quick`` as a user (and CI) runs it: every table and plot, one page."""
+"""What ``twomass report --quick`` makes: every table and plot, one page.
+
+The README's example makes the report once per suite (tests/test_readme.py runs these
+checks on it): a second ``report --quick`` would cost minutes.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +10,6 @@ import base64
 import json
 import re
 from pathlib import Path
-
-import pytest
 
 from twomass_estimators.neural.shipped import recipes
 
@@ -18,16 +20,11 @@ FIG_PLOTS = {"fig8": ("fig8_closed_loop.png", "fig8_closed_loop_sources.png"),
                        "fig10_rig_04_sources.png")}
 PNG = b"\x89PNG\r\n\x1a\n"
 
-
-@pytest.fixture(scope="module")
-def report(readme_folder: Path) -> Path:
-    """The README's ``twomass report --quick --out report/``, made once for the README's
-    test and these (it takes a minute or more)."""
-    return readme_folder / "report"
+__all__ = ["every_step_wrote_its_files", "html_is_self_contained",
+           "markdown_has_every_table_and_plot"]
 
 
-@pytest.mark.timeout(1800)
-def test_every_step_wrote_its_files(report: Path) -> None:
+def every_step_wrote_its_files(report: Path) -> None:
     """Bags, model files of every estimator, evaluation and experiment outputs exist."""
     for p in PRESETS:
         for scen in ("training", "testing"):
@@ -48,8 +45,7 @@ def test_every_step_wrote_its_files(report: Path) -> None:
             assert (report / fig / png).read_bytes().startswith(PNG), png
 
 
-@pytest.mark.timeout(1800)
-def test_markdown_has_every_table_and_plot(report: Path) -> None:
+def markdown_has_every_table_and_plot(report: Path) -> None:
     """report.md: the eq. 12 table with the paper's values, both experiments, every image."""
     md = (report / "report.md").read_text()
     assert "| estimator | clean: w2 [%]" in md
@@ -71,8 +67,7 @@ def test_markdown_has_every_table_and_plot(report: Path) -> None:
     assert "seed 11" in md and "seed 29" in md
 
 
-@pytest.mark.timeout(1800)
-def test_html_is_self_contained(report: Path) -> None:
+def html_is_self_contained(report: Path) -> None:
     """report.html: every image a PNG data URI, no address or file outside the page."""
     page = (report / "report.html").read_text()
     srcs = re.findall(r"""src\s*=\s*["']([^"']*)["']""", page)
