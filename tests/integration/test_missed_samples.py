@@ -104,6 +104,8 @@ def _check(run: RunData, seen: list[int], name: str) -> None:
         near = valid & (est.t_ns >= window[0]) & (est.t_ns < window[1])
         late = near & (est.t_ns >= end + 20 * TS_NS)
         assert near.any() and late.any(), (name, end * 1e-9)
+        print(f"{name}: gap of {(end - before) / 1e6:.0f} ms ending at {end * 1e-9:.3f} s: "
+              f"peak {err[near].max():.3f}, from 20 ms after {err[late].max():.3f} p.u.")
         assert err[near].max() < BOUND, (name, end * 1e-9, float(err[near].max()))
         assert err[late].max() < SETTLED, (name, end * 1e-9, float(err[late].max()))
     assert judged >= JUDGED, (name, judged)
@@ -120,4 +122,6 @@ def test_fed_back_estimators_survive_a_stopped_plant(launch_graph: Any, ros_clie
         run, seen = _run(launch_graph, ros_client, tmp_path / f"{name}.bag", name, name)
         _check(run, seen, name)
         me_ref = np.abs(run.topic(topics.COMMAND)["me_ref"]).max()
+        print(f"{name} fed back: max |me_ref| {me_ref:.3f} p.u. (true feedback "
+              f"{limit - 0.3:.3f})")
         assert me_ref <= limit, (name, float(me_ref), float(limit))
