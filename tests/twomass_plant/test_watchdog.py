@@ -114,3 +114,22 @@ def test_timeout_zero_never_trips() -> None:
     for _ in range(100):
         assert rig.period(None) is None
     assert rig.wd.me_ref == 0.7 and not rig.wd.tripped
+
+
+def test_a_new_timeout_applies_from_the_next_step() -> None:
+    """``twomass param set /plant command_timeout N`` on a running plant: longer waits
+    longer, 0 never trips, and a command stamped within the new window is fresh."""
+    rig = Rig(timeout=2)
+    rig.period(0.3)
+    rig.wd.set_timeout(0)
+    for _ in range(50):
+        assert rig.period(None) is None
+    assert not rig.wd.tripped and rig.wd.me_ref == 0.3
+    rig.wd.set_timeout(20)
+    for _ in range(16):
+        assert rig.period(None) is None
+    rig.period(0.2, stamp=(rig.k - 15) * TS_NS)  # 15 periods old: fresh for 20
+    assert rig.wd.me_ref == 0.2 and not rig.wd.tripped
+    for _ in range(19):
+        assert rig.period(None) is None
+    assert rig.period(None) is not None and rig.wd.tripped

@@ -131,10 +131,15 @@ class PlantNode(SampleNode):
         self._events = EventPublisher(self, self._diag) if self.realtime else None
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
-        """Start on ``running: true``; re-anchor the pacing when ``rate`` changes."""
+        """Start on ``running: true``; re-anchor the pacing when ``rate`` changes; a new
+        ``command_timeout`` applies from the next step."""
         for prm in params:
             if prm.name == "running" and prm.value:
                 self._start = True
+            elif prm.name == "command_timeout" and isinstance(prm.value, int) \
+                    and prm.value >= 0:
+                self.command_timeout = prm.value
+                self.watchdog.set_timeout(prm.value)
             elif prm.name == "rate" and isinstance(prm.value, (int, float)) \
                     and math.isfinite(prm.value) and prm.value >= 0:
                 self.rate = float(prm.value)

@@ -52,6 +52,11 @@ class CommandWatchdog:
         self._ramp_from = 0.0
         self._ramp_i = 0
 
+    def set_timeout(self, timeout: int) -> None:
+        """A new ``timeout`` [plant periods] from the next step on (0: never trip)."""
+        self.timeout = timeout
+        self._recent = deque(self._recent, maxlen=max(timeout, 1))
+
     def published(self, t_ns: int) -> None:
         """The plant published the measurement stamped ``t_ns``."""
         self._recent.append(t_ns)
