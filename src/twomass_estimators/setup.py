@@ -30,6 +30,7 @@ setup(
         "nn_ff_opt = twomass_estimators.neural.register:nn_ff_opt",
         "nn_ff_robust = twomass_estimators.neural.register:nn_ff_robust",
         "nn_cf_robust = twomass_estimators.neural.register:nn_cf_robust",
+        "nn_plus = twomass_estimators.neural.register:nn_plus",
         "linear = twomass_estimators.neural.register:linear",
         "kalman = twomass_estimators.observers.register:KALMAN",
         "kalman_adaptive = twomass_estimators.observers.register:KALMAN_ADAPTIVE",

@@ -11,7 +11,7 @@ from twomass_sim.drops import drop_mask, parse_drops
 from twomass_sim.runconfig import resolve
 
 SHIPPED = ("kalman", "kalman_adaptive", "luenberger", "nn_ff", "nn_cf", "nn_ff_opt",
-           "linear", "nn_ff_robust", "nn_cf_robust")
+           "linear", "nn_ff_robust", "nn_cf_robust", "nn_plus")
 # Gaps of 2, 6, 21 and 100 ms on closed_loop, away from the load steps at 1 s and 3 s
 # (where the estimators' gap-free error already nears 0.05 p.u.).
 GAPS = [(0.163, 2.0), (0.6, 6.0), (1.5, 21.0), (2.2, 100.0)]

@@ -11,16 +11,8 @@ from twomass_cli.examples import example
 __all__ = ["register"]
 
 
-def _evaluate(args: argparse.Namespace) -> int:
-    from twomass_estimators.evaluation.evaluate import (
-        check_folder,
-        evaluate_run,
-        format_table,
-        write_outputs,
-    )
-
-    check_folder(args.out, ["metrics.json", "estimates.csv"], force=args.force)
-    names = [n.strip() for n in args.estimators.split(",") if n.strip()]
+def _models(args: argparse.Namespace, names: list[str]) -> dict[str, str]:
+    """``--model`` items: NAME=PATH, or one folder for every estimator of --estimators."""
     models = {}
     folder = None
     for item in args.model:
@@ -40,6 +32,65 @@ def _evaluate(args: argparse.Namespace) -> int:
             raise ConfigError(f"--model {folder}: a folder for every estimator needs "
                               "--estimators NAMES (the ones that folder holds)")
         models = {n: models.get(n, folder) for n in names}
+    return models
+
+
+def _suite(args: argparse.Namespace, names: list[str]) -> int:
+    import json
+
+    from twomass_common.errors import ConfigError
+    from twomass_estimators.evaluation.evaluate import check_folder
+    from twomass_sim.suite import evaluate_suite, format_suite
+
+    if args.bag:
+        raise ConfigError("--suite with --bag: give one (--suite simulates its own runs)")
+    if args.preset:
+        raise ConfigError("--suite with --preset: the suite's plant is --plant")
+    if args.out:
+        check_folder(args.out, ["suite.json"], force=args.force)
+    profiles = None
+    if args.profiles is not None:
+        profiles = [p.strip() for p in args.profiles.split(",") if p.strip()]
+    models = _models(args, names)
+    with engine_of(args) as engine:
+        result = evaluate_suite(names or None, plant=args.plant or "rig", profiles=profiles,
+                                models=models, engine=engine)
+    print(format_suite(result))
+    if args.out:
+        from twomass_common.files import OutputFiles, os_reason
+
+        d = Path(args.out)
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"output folder '{args.out}': cannot create "
+                              f"({os_reason(exc)})") from None
+        with OutputFiles("output file", force=args.force) as files:
+            files.write_text(d / "suite.json", json.dumps(result, indent=1,
+                                                          allow_nan=False) + "\n")
+        print(f"wrote {d / 'suite.json'}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from twomass_common.errors import ConfigError
+    from twomass_estimators.evaluation.evaluate import (
+        check_folder,
+        evaluate_run,
+        format_table,
+        write_outputs,
+    )
+
+    names = [n.strip() for n in args.estimators.split(",") if n.strip()]
+    if args.suite:
+        return _suite(args, names)
+    if args.profiles is not None or args.plant is not None:
+        raise ConfigError("--profiles and --plant go with --suite (a bag says its plant)")
+    if not args.bag or not args.out:
+        raise ConfigError(f"{'--bag' if not args.bag else '--out'}: missing (expected "
+                          "--bag BAG --out DIR, or --suite)")
+    check_folder(args.out, ["metrics.json", "estimates.csv"], force=args.force)
+    models = _models(args, names)
     ev = evaluate_run(args.bag, names=names or None, preset=args.preset, models=models)
     files = write_outputs(ev, args.out, plots=not args.no_plots, force=args.force)
     print(format_table(ev))
@@ -126,10 +177,17 @@ def _study(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``evaluate`` and ``study``."""
     p = sub.add_parser("evaluate", help="run every estimator over a recorded run (open "
-                       "loop) and score it with eq. 12")
-    p.add_argument("--bag", required=True, metavar="BAG", help="recorded or simulated run")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for metrics.json, "
-                   "estimates.csv and the plots")
+                       "loop) and score it with eq. 12; --suite: over the held-out profiles")
+    p.add_argument("--bag", metavar="BAG", help="recorded or simulated run")
+    p.add_argument("--out", metavar="DIR", help="folder for metrics.json, estimates.csv and "
+                   "the plots (with --suite: suite.json, optional)")
+    p.add_argument("--suite", action="store_true", help="simulate testing and every "
+                   "held-out profile (true feedback) and score each; prints the worst-to-"
+                   "testing ratio")
+    p.add_argument("--profiles", metavar="NAMES", help="with --suite: held-out profiles to "
+                   "run (default: triangle,low_speed,passive_w30,chirp,load_wave)")
+    p.add_argument("--plant", metavar="PRESET", help="with --suite: plant preset (default: "
+                   "rig)")
     p.add_argument("--estimators", default="", metavar="NAMES", help="comma-separated "
                    "subset (default: every available estimator)")
     p.add_argument("--preset", help="model set to use (default: the run's plant preset)")
@@ -139,9 +197,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--force", action="store_true", help="replace files of an earlier "
                    "evaluation in DIR (never a link or anything but a regular file)")
+    add_cluster_options(p)
     example(p, "twomass evaluate --bag run2 --out eval/",
             "twomass evaluate --bag run2 --out eval2/ --estimators nn_ff_opt,kalman "
-            "--model nn_ff_opt=models/rig")
+            "--model nn_ff_opt=models/rig",
+            "twomass evaluate --suite --estimators kalman,nn_cf,nn_cf_robust,nn_plus "
+            "--out suite/")
     p.set_defaults(func=_evaluate)
 
     s = sub.add_parser("study", help="sweep input window and hidden size for FF and CF "

@@ -145,9 +145,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     _force_option(p)
     p.add_argument("--hidden", type=int, help="hidden units (default 8)")
     p.add_argument("--window", type=int, help="samples or filters per signal (default 3)")
-    p.add_argument("--form", help="raw, diff (default) or laguerre")
+    p.add_argument("--form", help="raw, diff (default), laguerre or observer (Laguerre "
+                   "filters and a steady-state Kalman filter's estimate, as nn_plus)")
     p.add_argument("--block", type=int, help="samples per block mean (default 1)")
-    p.add_argument("--pole", type=float, help="Laguerre pole (laguerre form)")
+    p.add_argument("--pole", type=float, help="Laguerre pole (laguerre and observer forms)")
     p.add_argument("--val-fraction", type=float, help="held-out share (default 0.2)")
     p.add_argument("--restarts", type=int, help="random restarts (default 6)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
@@ -176,7 +177,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     a = sub.add_parser("train-all", help="simulate the training runs and remake every "
                        "shipped model (clean and rig)")
     a.add_argument("--presets", default="clean,rig", help="measurement presets (default "
-                   "clean,rig)")
+                   "clean,rig), or the sets rig_robust (randomised plants) and rig_plus "
+                   "(nn_plus: random profiles and randomised plants)")
     a.add_argument("--work", default="/tmp/twomass-train-all", help="folder for the "
                    "simulated bags (default /tmp/twomass-train-all)")
     a.add_argument("--models", help="where to write the model sets (default: the shipped "

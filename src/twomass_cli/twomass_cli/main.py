@@ -31,6 +31,7 @@ COMMANDS = (
     "twomass_cli.cmd_report",
     "twomass_cli.cmd_estimator",
     "twomass_cli.cmd_identify",
+    "twomass_cli.cmd_scenario",
 )
 
 

@@ -61,11 +61,14 @@ def _merge(into: dict[str, dict[str, Any]], more: dict[str, Any], where: str) ->
         into.setdefault(section, {}).update(values)
 
 
-def resolve(*, scenario: str, plant: str = "rig", feedback: str = "true",
+def resolve(*, scenario: str | Scenario, plant: str = "rig", feedback: str = "true",
             estimators: tuple[str, ...] = (), params_file: str | Path | None = None,
             assignments: list[str] | None = None) -> RunConfig:
-    """Build a RunConfig; later sources win: preset < scenario < file < ``--set``."""
-    scen = scenarios.load(scenario)
+    """Build a RunConfig; later sources win: preset < scenario < file < ``--set``.
+
+    ``scenario`` is a built-in name, a YAML file, or a Scenario already built.
+    """
+    scen = scenario if isinstance(scenario, Scenario) else scenarios.load(scenario)
     values: dict[str, dict[str, Any]] = {}
     if params_file is not None:
         _merge(values, load_yaml_mapping(params_file, "parameter file"), str(params_file))

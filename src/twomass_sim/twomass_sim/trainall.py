@@ -8,7 +8,8 @@ for training or selection, gives the test metrics kept in each model file.
 The set ``rig_robust`` (``--presets rig_robust``) is made from several ``training`` runs
 on the rig with randomised plant parameters (``shipped.robust_plants``, seeded); its
 networks are tested on ``testing`` of the nominal rig like the others, and on the same
-scenario with T2 halved and doubled.
+scenario with T2 halved and doubled. The set ``rig_plus`` (``--presets rig_plus``) is
+made from random profiles as well (``trainplus``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from twomass_estimators.neural.progress import prune_one, train_one
 from twomass_estimators.neural.prune import PruneConfig
 from twomass_estimators.neural.register import MODELS_DIR
 from twomass_estimators.neural.shipped import (
+    PLUS,
     PRESETS,
     ROBUST,
     ROBUST_RUNS,
@@ -108,9 +110,9 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
     pruned from another are tasks of a second round.
     """
     for p in presets:
-        if p not in (*PRESETS, ROBUST):
+        if p not in (*PRESETS, ROBUST, PLUS):
             raise ConfigError(f"preset {p!r}: expected one of {', '.join(PRESETS)}, "
-                              f"{ROBUST}")
+                              f"{ROBUST}, {PLUS}")
     root = models or MODELS_DIR
     engine = engine or Engine()
     quiet = not engine.in_process
@@ -118,6 +120,12 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
         if preset == ROBUST:
             train_robust(work=work, models=root, restarts=restarts, engine=engine,
                          threads=threads)
+            continue
+        if preset == PLUS:
+            from twomass_sim.trainplus import train_plus  # it imports this module
+
+            train_plus(work=work, models=root, restarts=restarts, engine=engine,
+                       threads=threads)
             continue
         train_bag = simulate_bag("training", preset, work / f"training_{preset}")
         test_bag = simulate_bag("testing", preset, work / f"testing_{preset}")

@@ -17,6 +17,9 @@ training and inference cannot disagree. Numpy only.
   ``pole`` (l_0 = sqrt(1-a^2) / (1 - a z^-1), l_j = l_(j-1) (z^-1 - a) / (1 - a z^-1)):
   an orthonormal basis that summarises a long history (tens of ms) in a few inputs at
   ``2 window`` multiply-adds per sample, recursively. Not a finite window.
+- ``observer``: the ``laguerre`` inputs and the estimate [w1, w2, ms, mL] of a
+  steady-state Kalman filter of the same two signals (``observer.ObserverSpec``), both
+  one linear recursion, run as one product per sample (``nn_plus``).
 
 ``InputDesign()`` is the one default design (eq. 10's three samples per signal, as
 differences); training settings and the CLI take their defaults from it.
@@ -25,6 +28,7 @@ Samples before the run are taken equal to sample 0, in training and in the node 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -33,10 +37,15 @@ import numpy as np
 
 from twomass_common.errors import ModelFileError
 from twomass_common.loading import shorten
+from twomass_estimators.neural.observer import ObserverSpec
 
 __all__ = ["FORMS", "SIGNALS", "InputDesign", "InputStream"]
 
-FORMS = ("raw", "diff", "laguerre")
+FORMS = ("raw", "diff", "laguerre", "observer")
+# Forms whose inputs are recursive filter states rather than a finite window.
+RECURSIVE = ("laguerre", "observer")
+# The observer's estimate, in the order of its state (observers/model.py).
+OBSERVER_NAMES = ("w1", "w2", "ms", "mL")
 # Measured signals an estimator may use, in this order (never the plant's true state).
 SIGNALS = ("w1", "me")
 
@@ -49,7 +58,8 @@ class InputDesign:
     window: int = 3  # samples (or blocks) per signal; eq. 10 uses 3
     form: str = "diff"  # raw samples, their backward differences, or Laguerre filters
     block: int = 1  # samples per block mean; 1 = single samples
-    pole: float = 0.0  # Laguerre pole a, 0 < a < 1 (laguerre form only)
+    pole: float = 0.0  # Laguerre pole a, 0 < a < 1 (laguerre and observer forms)
+    observer: ObserverSpec | None = None  # the filter of the observer form (only there)
 
     def __post_init__(self) -> None:
         """Reject designs that cannot be built."""
@@ -60,25 +70,29 @@ class InputDesign:
                                  f"{', '.join(FORMS)}")
         if not (1 <= self.block <= 64):
             raise ModelFileError(f"input block = {self.block}: expected 1..64 samples")
-        if self.form == "laguerre" and not (0.0 < self.pole < 1.0):
+        if self.form in RECURSIVE and not (0.0 < self.pole < 1.0):
             raise ModelFileError(f"Laguerre pole = {self.pole}: expected 0 < a < 1")
+        if (self.form == "observer") != (self.observer is not None):
+            raise ModelFileError(f"input form {self.form}: expected observer settings "
+                                 "with the observer form, and only with it")
 
     @property
     def n_inputs(self) -> int:
         """Length of the input vector."""
-        return self.window * len(SIGNALS)
+        extra = len(OBSERVER_NAMES) if self.form == "observer" else 0
+        return self.window * len(SIGNALS) + extra
 
     @property
     def history(self) -> int:
         """Samples of history L a finite-window design reads, the current one included."""
-        return 1 if self.form == "laguerre" else self.window * self.block
+        return 1 if self.form in RECURSIVE else self.window * self.block
 
     def names(self) -> list[str]:
         """Readable input names, e.g. ``w1(k-1)`` or ``d2 me``."""
         out = []
         for s in SIGNALS:
             for j in range(self.window):
-                if self.form == "laguerre":
+                if self.form in RECURSIVE:
                     out.append(f"lag{j} {s}")
                     continue
                 base = f"{s}(k-{j})" if j else f"{s}(k)"
@@ -86,18 +100,24 @@ class InputDesign:
                     base = f"mean{self.block} {s}[{j}]"
                 out.append(base if self.form == "raw" else f"d{j} {s}" +
                            (f"/{self.block}" if self.block > 1 else ""))
+        if self.form == "observer":
+            out += [f"kf {x}" for x in OBSERVER_NAMES]
         return out
 
     def label(self) -> str:
         """Short text such as ``raw3`` or ``diff3x8`` for tables."""
-        if self.form == "laguerre":
-            return f"lag{self.window}@{self.pole:g}"
+        if self.form in RECURSIVE:
+            return f"lag{self.window}@{self.pole:g}" + ("+kf" if self.observer else "")
         return f"{self.form}{self.window}" + (f"x{self.block}" if self.block > 1 else "")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form kept in the model file."""
-        return {"window": self.window, "form": self.form, "block": self.block,
-                "pole": self.pole, "signals": list(SIGNALS)}
+        out: dict[str, Any] = {"window": self.window, "form": self.form,
+                               "block": self.block, "pole": self.pole,
+                               "signals": list(SIGNALS)}
+        if self.observer is not None:
+            out["observer"] = self.observer.to_dict()
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str) -> InputDesign:
@@ -108,9 +128,12 @@ class InputDesign:
         if list(sig) != list(SIGNALS):
             raise ModelFileError(f"{where}: inputs.signals = {shorten(sig)}: expected "
                                  f"{list(SIGNALS)}")
+        form = str(data.get("form", "raw"))
+        observer = (ObserverSpec.from_dict(data.get("observer"), where)
+                    if form == "observer" else None)
         try:
-            return cls(int(data["window"]), str(data.get("form", "raw")),
-                       int(data.get("block", 1)), float(data.get("pole", 0.0)))
+            return cls(int(data["window"]), form, int(data.get("block", 1)),
+                       float(data.get("pole", 0.0)), observer)
         except KeyError as exc:
             raise ModelFileError(f"{where}: inputs lacks {shorten(exc.args[0])}") from None
         except (TypeError, ValueError):
@@ -121,7 +144,7 @@ class InputDesign:
 
     def matrix(self) -> np.ndarray:
         """F [n_inputs, 2 L]: inputs = F @ history, history = [w1 oldest..newest, me ...]."""
-        if self.form == "laguerre":
+        if self.form in RECURSIVE:
             raise ValueError("a Laguerre design has no finite window matrix")
         # Eq. 10 (and its difference and block-mean forms) as a matrix on the history.
         n, b, L = self.window, self.block, self.history
@@ -181,7 +204,8 @@ class InputStream:
     def __init__(self, design: InputDesign) -> None:
         """Prepare the history buffer or the Laguerre state of ``design``."""
         self.design = design
-        self._lag = design.form == "laguerre"
+        self._lag = design.form in RECURSIVE
+        self._obs = design.observer
         n = design.window
         if self._lag:
             A, B = design.laguerre()
@@ -198,6 +222,8 @@ class InputStream:
             self._AB = np.hstack([self._A, self._B])
             self._su = np.zeros(2 * n + 2)
             self._n2 = 2 * n
+            if self._obs is not None:
+                self._observer(self._obs)
         else:
             L = design.history
             self._L = L
@@ -207,6 +233,31 @@ class InputStream:
         self._p = 0
         self._fresh = True
 
+    def _observer(self, spec: ObserverSpec) -> None:
+        """Append the observer's recursion to the Laguerre banks' (``observer.py``).
+
+        Raw state r = [l(w1), l(me), x_hat (4), me(k-1)], inputs [w1, me, friction]:
+        r(k) = AB @ [r(k-1), w1(k), me(k), mf1(w1_hat(k-1))], one product per sample.
+        """
+        n2 = self._n2
+        m = spec.matrices()
+        ix, ip = n2, n2 + 4  # where x_hat and me(k-1) sit in r
+        nr = n2 + 5
+        AB = np.zeros((nr, nr + 3))
+        AB[:n2, :n2] = self._A
+        AB[:n2, nr:nr + 2] = self._B
+        AB[ix:ip, ix:ip] = m.Aoo
+        AB[ix:ip, ip] = m.a1 * m.bu  # me(k-1)
+        AB[ix:ip, nr] = m.K  # w1(k)
+        AB[ix:ip, nr + 1] = m.a0 * m.bu  # me(k)
+        AB[ix:ip, nr + 2] = -m.bu  # motor friction, compensated in the input
+        AB[ip, nr + 1] = 1.0  # me(k) becomes me(k-1)
+        self._AB = AB
+        self._su = np.zeros(nr + 3)
+        self._nr = nr
+        self._fr = (spec.mf1_c, spec.mf1_v, spec.w_stick)
+        self._friction = spec.friction
+
     def reset(self) -> None:
         """Forget the history: the next sample is sample 0."""
         self._fresh = True
@@ -214,16 +265,41 @@ class InputStream:
     @property
     def lift(self) -> np.ndarray:
         """Matrix G with inputs = G @ ``push_raw(...)`` (F, or the identity for Laguerre)."""
+        if self._obs is not None:
+            d = self.design.n_inputs
+            return np.eye(d, d + 1)  # me(k-1) is state, not input
         return np.eye(2 * self.design.window) if self._lag else self._F
 
     def push(self, w1: float, me: float) -> np.ndarray:
         """Add sample k and return its input vector (a view: copy it to keep it)."""
         # Eq. 10: the input vector of sample k from w1, me and their history.
         r = self.push_raw(w1, me)
+        if self._obs is not None:
+            return r[:-1]
         return r if self._lag else self._F @ r
+
+    def _push_observer(self, w1: float, me: float) -> np.ndarray:
+        su, nr, n2 = self._su, self._nr, self._n2
+        if self._fresh:
+            self._fresh = False
+            # As kalman's start: the drive in steady state at the first sample, w2 = w1,
+            # ms = mL = me less the motor friction, the torque before equal to me.
+            su[:n2] = self._S0 @ np.array([w1, me])
+            ms0 = me - self._friction(w1)
+            su[n2:nr] = (w1, w1, ms0, ms0, me)
+        su[nr] = w1
+        su[nr + 1] = me
+        c, v, ws = self._fr
+        x1 = su[n2]
+        su[nr + 2] = c * math.tanh(x1 / ws) + v * x1
+        s = self._AB @ su
+        su[:nr] = s
+        return s
 
     def push_raw(self, w1: float, me: float) -> np.ndarray:
         """Add sample k; return the history window (or Laguerre state) the inputs map from."""
+        if self._obs is not None:
+            return self._push_observer(w1, me)
         if self._lag:
             su, n2 = self._su, self._n2
             su[n2] = w1

@@ -1,10 +1,11 @@
-"""Entries of nn_ff, nn_cf, nn_ff_opt, linear and the robust nets; one model file per target.
+"""Entries of nn_ff, nn_cf, nn_ff_opt, linear, the robust nets and nn_plus; one file per target.
 
 ``preset`` picks the shipped set trained on that measurement preset (``ideal`` uses
 ``clean``'s: the same ideal sensors); ``model`` overrides it with a folder holding
 ``<name>_w2.json`` and ``<name>_ms.json``, or with ``W2FILE,MSFILE``. nn_ff_robust and
 nn_cf_robust have one set, ``rig_robust``, trained on rig measurements over randomised
-plants (docs/robustness.md); every preset uses it.
+plants (docs/robustness.md); every preset uses it. nn_plus has one set too, ``rig_plus``:
+rig measurements over random profiles and randomised plants (docs/estimators-neural.md).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from twomass_estimators.neural import modelfile
 from twomass_estimators.neural.infer import NeuralEstimator
 from twomass_estimators.neural.linear import LinearEstimator
 
-__all__ = ["MODELS_DIR", "NAMES", "PRESET_SETS", "ROBUST", "ROBUST_NAMES", "create", "linear",
-           "model_paths", "nn_cf", "nn_cf_robust", "nn_ff", "nn_ff_opt", "nn_ff_robust"]
+__all__ = ["MODELS_DIR", "NAMES", "PLUS", "PLUS_NAMES", "PRESET_SETS", "ROBUST", "ROBUST_NAMES",
+           "create", "linear", "model_paths", "nn_cf", "nn_cf_robust", "nn_ff", "nn_ff_opt",
+           "nn_ff_robust", "nn_plus"]
 
 # Package data, found the same way in a checkout, a pip install and a colcon install.
 MODELS_DIR = Path(str(resources.files("twomass_estimators") / "models"))
@@ -29,6 +31,10 @@ NAMES = ("nn_ff", "nn_cf", "nn_ff_opt", "linear")  # one set per preset
 # Here, not in shipped, so that loading a network never imports torch.
 ROBUST = "rig_robust"
 ROBUST_NAMES = ("nn_ff_robust", "nn_cf_robust")
+# A network on a steady-state Kalman filter's estimate and Laguerre filters, trained on
+# random profiles over randomised plants: one set, rig measurements.
+PLUS = "rig_plus"
+PLUS_NAMES = ("nn_plus",)
 # Measurement preset of a run -> shipped model set trained on those measurements.
 PRESET_SETS = {"rig": "rig", "clean": "clean", "ideal": "clean"}
 
@@ -48,7 +54,8 @@ def model_paths(name: str, *, preset: str = "rig", model: str | None = None) -> 
         if preset not in PRESET_SETS:
             raise ModelFileError(f"no shipped {name} models for preset {preset!r} "
                                  f"(expected one of: {', '.join(PRESET_SETS)})")
-        folder = MODELS_DIR / (ROBUST if name in ROBUST_NAMES else PRESET_SETS[preset])
+        folder = MODELS_DIR / (ROBUST if name in ROBUST_NAMES else
+                               PLUS if name in PLUS_NAMES else PRESET_SETS[preset])
     return folder / f"{name}_w2.json", folder / f"{name}_ms.json"
 
 
@@ -82,3 +89,4 @@ nn_ff_opt = _entry("nn_ff_opt")
 linear = _entry("linear")
 nn_ff_robust = _entry("nn_ff_robust")
 nn_cf_robust = _entry("nn_cf_robust")
+nn_plus = _entry("nn_plus")

@@ -10,12 +10,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from twomass_estimators.neural.register import ROBUST, ROBUST_NAMES
+from twomass_common.profiles import TUNINGS, ProfileSpec
+from twomass_estimators.neural.register import PLUS, PLUS_NAMES, ROBUST, ROBUST_NAMES
 from twomass_estimators.neural.train import TrainConfig
 
-__all__ = ["CF", "PRESETS", "ROBUST", "ROBUST_DITHER_ME", "ROBUST_DITHER_W1", "ROBUST_NAMES",
-           "ROBUST_RANGES", "ROBUST_RUNS", "ROBUST_SEED", "SHIPPED", "Recipe", "recipes",
-           "robust_plants", "robust_recipes"]
+__all__ = ["CF", "PLUS", "PLUS_NAMES", "PLUS_PROFILES", "PLUS_RUNS", "PLUS_SEED", "PRESETS",
+           "ROBUST", "ROBUST_DITHER_ME", "ROBUST_DITHER_W1", "ROBUST_NAMES", "ROBUST_RANGES",
+           "ROBUST_RUNS", "ROBUST_SEED", "SHIPPED", "Recipe", "plus_plants", "plus_recipes",
+           "recipes", "robust_plants", "robust_recipes"]
 
 PRESETS = ("clean", "rig")
 # ROBUST, ROBUST_NAMES: the model set trained over randomised plants (docs/robustness.md).
@@ -116,3 +118,33 @@ def robust_recipes() -> list[Recipe]:
     return [Recipe("nn_ff_robust", replace(_RIG, hidden=8), per_target=w2),
             Recipe("nn_cf_robust", replace(_RIG_CF, hidden=8),
                    per_target={**w2, "ms": {"hidden": 4}})]
+
+
+# nn_plus (set rig_plus): trained on random profiles (twomass_common.profiles) of the kinds
+# below only. The held-out suite (twomass_common.heldout) tests what this spec leaves out:
+# triangle waves, low-speed holds, the tuning w0 = 30 / xi = 0.5, sine references and
+# sinusoidal loads (the generator draws neither of the last two at all).
+PLUS_PROFILES = ProfileSpec(kinds=("step", "ramp", "reversal"),
+                            tunings=tuple(t for t in TUNINGS if t != (30.0, 0.5)))
+PLUS_RUNS = 12  # training runs, one random profile each
+PLUS_SEED = 1000  # run i draws its profile from seed PLUS_SEED + i
+# Every other run is on the nominal rig, the others on plants drawn as the robust set's
+# (ROBUST_RANGES, T2 stratified), so that the set is flat over T2 and close to the best
+# a nominal network does at x1.
+_PLUS_PLANT_SEED = 17
+# The observer form: eight Laguerre filters per signal (CF's pole) and kalman's estimate.
+_PLUS = TrainConfig(arch="cf", hidden=8, window=8, form="observer", pole=0.85,
+                    observer="rig")
+
+
+def plus_plants(runs: int = PLUS_RUNS) -> list[dict[str, float]]:
+    """The factors on the nominal plant of each nn_plus training run (even runs nominal)."""
+    drawn = iter(robust_plants(runs // 2 + 1, _PLUS_PLANT_SEED)[1:])
+    nominal = {name: 1.0 for name in ROBUST_RANGES}
+    return [dict(nominal) if i % 2 == 0 else next(drawn) for i in range(runs)]
+
+
+def plus_recipes() -> list[Recipe]:
+    """The estimator of the rig_plus set; its load-speed network on dithered inputs."""
+    w2 = {"w2": {"dither_w1": ROBUST_DITHER_W1, "dither_me": ROBUST_DITHER_ME}}
+    return [Recipe("nn_plus", _PLUS, per_target=w2)]

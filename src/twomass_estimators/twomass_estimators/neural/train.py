@@ -25,6 +25,7 @@ from twomass_estimators.neural.features import FORMS, InputDesign
 from twomass_estimators.neural.lm import LMConfig, LMResult, train_restarts
 from twomass_estimators.neural.modelfile import NeuralModel
 from twomass_estimators.neural.nets import NetSpec
+from twomass_estimators.neural.observer import ObserverSpec
 from twomass_estimators.neural.norm import TARGETS, Normalisation
 
 __all__ = ["TrainConfig", "dithered", "eq12", "evaluate_rows", "fit_linear", "train"]
@@ -46,8 +47,10 @@ class TrainConfig:
                       "information) or laguerre filters")
     block: int = param(_DESIGN.block, "samples per block mean (1: single samples)", lo=1,
                        hi=64)
-    pole: float = param(_DESIGN.pole, "Laguerre pole a (laguerre form only)", lo=0.0,
-                        hi=1.0)
+    pole: float = param(_DESIGN.pole, "Laguerre pole a (laguerre and observer forms)",
+                        lo=0.0, hi=1.0)
+    observer: str = param("rig", "plant preset whose tuned kalman the observer form runs "
+                          "at a constant gain (observer form only)")
     val_fraction: float = param(0.2, "share of 500-sample blocks held out for validation "
                                 "when no validation bag is given", lo=0.0, hi=1.0)
     seed: int = param(0, "seed of the split and the initial weights", lo=0)
@@ -61,7 +64,8 @@ class TrainConfig:
 
     def design(self) -> InputDesign:
         """The input design these settings describe."""
-        return InputDesign(self.window, self.form, self.block, self.pole)
+        spec = ObserverSpec.for_preset(self.observer) if self.form == "observer" else None
+        return InputDesign(self.window, self.form, self.block, self.pole, spec)
 
     def check(self) -> None:
         """One ConfigError line for a setting out of range."""
