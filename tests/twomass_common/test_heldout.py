@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import yaml
@@ -42,7 +44,7 @@ def test_training_of_rig_plus_never_draws_a_held_out_kind() -> None:
         assert p.tuning != (30.0, 0.5)
         pts = p.scenario.w_ref.points
         # A hold is two breakpoints of one value; its level is a step, ramp or reversal's.
-        for (t0, v0), (t1, v1) in zip(pts, pts[1:], strict=False):
+        for (t0, v0), (t1, v1) in itertools.pairwise(pts):
             if t1 > t0 and v1 == v0 and t0 >= 0.1:
                 assert abs(v0) >= PLUS_PROFILES.step_min, (i, t0, v0)
         assert len(pts) < 200 and len(p.scenario.mL.points) < 100  # no sampled sine

@@ -5,7 +5,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -47,7 +46,7 @@ def test_observer_state_is_kalmans_estimate() -> None:
     assert np.max(np.abs(X[late, 16:] - xs[late])) < 1e-6
     # The Laguerre part is that of the laguerre design, unchanged.
     lag = InputDesign(8, "laguerre", pole=0.85).features(w1, me)
-    assert np.array_equal(X[:, :16], lag)
+    assert np.allclose(X[:, :16], lag, rtol=0, atol=1e-12)
 
 
 def test_observer_design_round_trips_and_refuses_bad_settings() -> None:
@@ -58,11 +57,11 @@ def test_observer_design_round_trips_and_refuses_bad_settings() -> None:
     assert "observer" not in InputDesign(8, "laguerre", pole=0.85).to_dict()
     bad = copy.deepcopy(doc)
     del bad["observer"]["q_mL"]
-    with pytest.raises(ModelFileError, match="inputs.observer must be a mapping"):
+    with pytest.raises(ModelFileError, match=r"inputs\.observer must be a mapping"):
         InputDesign.from_dict(bad, "f")
     bad = copy.deepcopy(doc)
     bad["observer"]["Tc"] = -1.0
-    with pytest.raises(ModelFileError, match="observer.Tc"):
+    with pytest.raises(ModelFileError, match=r"observer\.Tc"):
         InputDesign.from_dict(bad, "f")
     with pytest.raises(ModelFileError, match="observer settings"):
         InputDesign(8, "laguerre", pole=0.85, observer=ObserverSpec())

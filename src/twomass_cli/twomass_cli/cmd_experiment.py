@@ -248,7 +248,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--estimators", default=None, metavar="A,B",
                    help="robustness and montecarlo (default kalman,luenberger,nn_ff_opt,"
                    "nn_ff_robust): estimators (default kalman,kalman_adaptive,luenberger,"
-                   "nn_ff,nn_cf,nn_ff_opt,nn_ff_robust,nn_cf_robust)")
+                   "nn_ff,nn_cf,nn_ff_opt,nn_ff_robust,nn_cf_robust,nn_plus)")
     example(p, "twomass experiment fig8 --out fig8/             # closed_loop, w0 = 40, xi = 0.7",
             "twomass experiment fig10 --out fig10/           # rig_02 and rig_04, w0 = 45, xi = 1",
             "twomass experiment fig8 --out fig8g/ --graph    # the same runs on the node graph",

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from twomass_cli.examples import example
+
+if TYPE_CHECKING:
+    from twomass_common.scenarios import Scenario
 
 __all__ = ["register"]
 
@@ -52,7 +56,7 @@ def _duration(text: str | None) -> float | None:
     return d
 
 
-def _write(scen: object, out: str | None, force: bool) -> str:
+def _write(scen: Scenario, out: str | None, force: bool) -> str:
     import yaml
 
     from twomass_common.errors import ConfigError
@@ -64,7 +68,7 @@ def _write(scen: object, out: str | None, force: bool) -> str:
         raise ConfigError(f"--out {out!r}: expected a file name ending in .yaml or .yml "
                           "(the scenario loader reads those)")
     check_output(out, "scenario file", force=force)
-    text = yaml.safe_dump(scen.to_dict(), sort_keys=False, width=100)  # type: ignore[attr-defined]
+    text = yaml.safe_dump(scen.to_dict(), sort_keys=False, width=100, default_flow_style=None)
     write_text(out, text, "scenario file", force=force)
     return out
 

@@ -6,13 +6,16 @@ spec (``twomass_estimators.neural.shipped.PLUS_PROFILES``) draws steps, ramps an
 reversals through zero with |w_ref| >= 0.1 p.u., load steps and ramps, and every tuning
 of ``profiles.TUNINGS`` but (30, 0.5); a test checks that it draws none of these.
 
-| name | what | unseen in training |
-|---|---|---|
-| ``triangle`` | triangle waves of the reference, 0.5 p.u., periods 1-3 s, active load steps | triangle segments |
-| ``low_speed`` | holds at |w_ref| <= 0.06 p.u. and standstill, active load steps | low-speed holds |
-| ``passive_w30`` | steps and reversals, passive load, controller w0 = 30, xi = 0.5 | that tuning |
-| ``chirp`` | a sine of the reference, 0.2 p.u., 0.3 to 3 Hz, constant active load | sine references |
-| ``load_wave`` | constant speeds with a sinusoidal active load, 0.5 p.u., 1 and 3 Hz | sinusoidal load |
+- ``triangle``: triangle waves of the reference, 0.5 p.u., periods 1-3 s, active load
+  steps (unseen: triangle segments);
+- ``low_speed``: holds at |w_ref| <= 0.06 p.u. and standstill, active load steps
+  (unseen: low-speed holds);
+- ``passive_w30``: steps and reversals, passive load, controller w0 = 30, xi = 0.5
+  (unseen: that tuning);
+- ``chirp``: a sine of the reference, 0.2 p.u., 0.3 to 3 Hz, constant active load
+  (unseen: sine references);
+- ``load_wave``: constant speeds with a sinusoidal active load, 0.5 p.u., 1 and 3 Hz
+  (unseen: sinusoidal load torque).
 
 ``twomass evaluate --suite`` scores estimators on each of them and on ``testing``.
 Pure: the profiles are built from arithmetic alone.

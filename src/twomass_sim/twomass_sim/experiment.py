@@ -325,7 +325,7 @@ def write_plots(out: Path, figure: str, runs: Sequence[PlannedRun],
 # --- robustness: the plant changes under estimators that keep their nominal models ---
 
 ROBUST_ESTIMATORS = ("kalman", "kalman_adaptive", "luenberger", "nn_ff", "nn_cf",
-                     "nn_ff_opt", "nn_ff_robust", "nn_cf_robust")
+                     "nn_ff_opt", "nn_ff_robust", "nn_cf_robust", "nn_plus")
 ROBUST_FACTORS = (0.5, 0.75, 1.0, 1.5, 2.0)
 # Plant parameters a sweep may scale (twomass_plant.params.PlantParams).
 ROBUST_PARAMS = ("T1", "T2", "Tc", "eps", "mf1_c", "mf1_v", "mf2_c", "mf2_v", "Tm", "ppr",

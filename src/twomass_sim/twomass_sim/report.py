@@ -45,7 +45,9 @@ PAPER_EQ12: dict[str, tuple[float, float]] = {
     "nn_ff_opt": (1.1, 0.075),
 }
 # Estimators of the eq. 12 table, in its order: the paper's three, then the others.
-EVAL_ORDER = ("nn_ff_opt", "nn_ff", "nn_cf", "linear", "kalman", "luenberger")
+# nn_plus is the shipped rig_plus set (its training takes minutes of its own: train-all
+# --presets rig_plus); the others are the networks this report trained.
+EVAL_ORDER = ("nn_ff_opt", "nn_ff", "nn_cf", "linear", "kalman", "luenberger", "nn_plus")
 VERSION_PACKAGES = ("numpy", "torch", "ros-jazzy-rclpy", "rosbags", "twomass_common",
                     "twomass_bags", "twomass_plant", "twomass_control", "twomass_estimators",
                     "twomass_sim", "twomass_nodes", "twomass_bringup", "twomass_cli")
@@ -279,6 +281,12 @@ def _eq12_section(rep: Report, evs: dict[str, Any]) -> None:
         row += [f"{paper[0]:g}", f"{paper[1]:g}"] if paper else ["-", "-"]
         rows.append(row)
     rep.table(header, rows)
+    if any("nn_plus" in ev.metrics["estimators"] for ev in evs.values()):
+        rep.p("`nn_plus` is the shipped `rig_plus` set, not retrained by the report: a "
+              "network on Laguerre filters and a steady-state Kalman filter's estimate, "
+              "trained on random profiles over randomised rig plants (`twomass train-all "
+              "--presets rig_plus`); `twomass evaluate --suite` scores it on profiles of "
+              "kinds it never saw.")
     rep.p("Connections are the nonzero weights and biases of the w2 and the ms network "
           "together (the paper's 6-8-1 has 65 per network, 71 with the cascade-forward "
           "direct weights). In the paper the cascade-forward network is the worst and the "

@@ -44,7 +44,8 @@ def plus_profile_file(i: int, work: Path) -> Path:
     scen = draw(PLUS_SEED + i, PLUS_PROFILES).scenario
     path = work / f"profile_{PLUS}_{i}.yaml"
     work.mkdir(parents=True, exist_ok=True)
-    write_text(path, yaml.safe_dump(scen.to_dict(), sort_keys=False), "profile file",
+    write_text(path, yaml.safe_dump(scen.to_dict(), sort_keys=False, default_flow_style=None),
+               "profile file",
                force=True)
     return path
 

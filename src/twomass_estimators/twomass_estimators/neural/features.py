@@ -79,7 +79,8 @@ class InputDesign:
     @property
     def n_inputs(self) -> int:
         """Length of the input vector."""
-        extra = len(OBSERVER_NAMES) if self.form == "observer" else 0
+        extra = (len(OBSERVER_NAMES) * self.observer.n_filters
+                 if self.observer is not None else 0)
         return self.window * len(SIGNALS) + extra
 
     @property
@@ -100,8 +101,10 @@ class InputDesign:
                     base = f"mean{self.block} {s}[{j}]"
                 out.append(base if self.form == "raw" else f"d{j} {s}" +
                            (f"/{self.block}" if self.block > 1 else ""))
-        if self.form == "observer":
-            out += [f"kf {x}" for x in OBSERVER_NAMES]
+        if self.observer is not None:
+            for f in self.observer.T2_factors:
+                kf = "kf" if f == 1.0 else f"kf(T2x{f:g})"
+                out += [f"{kf} {x}" for x in OBSERVER_NAMES]
         return out
 
     def label(self) -> str:
@@ -240,18 +243,23 @@ class InputStream:
         r(k) = AB @ [r(k-1), w1(k), me(k), mf1(w1_hat(k-1))], one product per sample.
         """
         n2 = self._n2
-        m = spec.matrices()
-        ix, ip = n2, n2 + 4  # where x_hat and me(k-1) sit in r
-        nr = n2 + 5
+        nf = spec.n_filters
+        ip = n2 + 4 * nf  # where me(k-1) sits in r, after every filter's x_hat
+        nr = ip + 1
         AB = np.zeros((nr, nr + 3))
         AB[:n2, :n2] = self._A
         AB[:n2, nr:nr + 2] = self._B
-        AB[ix:ip, ix:ip] = m.Aoo
-        AB[ix:ip, ip] = m.a1 * m.bu  # me(k-1)
-        AB[ix:ip, nr] = m.K  # w1(k)
-        AB[ix:ip, nr + 1] = m.a0 * m.bu  # me(k)
-        AB[ix:ip, nr + 2] = -m.bu  # motor friction, compensated in the input
+        for i, m in enumerate(spec.matrices()):
+            a, b = n2 + 4 * i, n2 + 4 * i + 4
+            AB[a:b, a:b] = m.Aoo
+            AB[a:b, ip] = m.a1 * m.bu  # me(k-1)
+            AB[a:b, nr] = m.K  # w1(k)
+            AB[a:b, nr + 1] = m.a0 * m.bu  # me(k)
+            # Motor friction, compensated in the input; at the first filter's w1 estimate
+            # for all (their w1 estimates agree to a fraction of a count).
+            AB[a:b, nr + 2] = -m.bu
         AB[ip, nr + 1] = 1.0  # me(k) becomes me(k-1)
+        self._nf = nf
         self._AB = AB
         self._su = np.zeros(nr + 3)
         self._nr = nr
@@ -286,7 +294,8 @@ class InputStream:
             # ms = mL = me less the motor friction, the torque before equal to me.
             su[:n2] = self._S0 @ np.array([w1, me])
             ms0 = me - self._friction(w1)
-            su[n2:nr] = (w1, w1, ms0, ms0, me)
+            su[n2:nr - 1] = (w1, w1, ms0, ms0) * self._nf
+            su[nr - 1] = me
         su[nr] = w1
         su[nr + 1] = me
         c, v, ws = self._fr

@@ -50,18 +50,38 @@ class LMResult:
     log: list[float] = field(default_factory=list)
 
 
-def _sse(spec: NetSpec, theta: torch.Tensor, X: torch.Tensor, y: torch.Tensor) -> float:
+def _sse(spec: NetSpec, theta: torch.Tensor, X: torch.Tensor, y: torch.Tensor,
+         sw: torch.Tensor | None = None) -> float:
     r = y - spec.forward(theta, X)
+    if sw is not None:
+        r = sw * r
     return float(r @ r)
 
 
+def _sqrt_weights(w: np.ndarray | None, n: int) -> torch.Tensor | None:
+    if w is None:
+        return None
+    a = np.asarray(w, dtype=np.float64)
+    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ValueError(f"row weights of shape {a.shape}: expected {n} finite weights >= 0")
+    return torch.from_numpy(np.sqrt(a))
+
+
 def fit(spec: NetSpec, theta0: np.ndarray, mask: np.ndarray, X: np.ndarray, y: np.ndarray,
-        Xv: np.ndarray, yv: np.ndarray, cfg: LMConfig) -> LMResult:
-    """Train from ``theta0``; masked weights stay 0; returns the best-validation weights."""
+        Xv: np.ndarray, yv: np.ndarray, cfg: LMConfig, *, weights: np.ndarray | None = None,
+        val_weights: np.ndarray | None = None) -> LMResult:
+    """Train from ``theta0``; masked weights stay 0; returns the best-validation weights.
+
+    ``weights`` (and ``val_weights`` for the validation rows) weigh each row's squared
+    error; without them every row counts alike (trainlm). Reweighted rounds of this fit
+    minimise other measures than the squared error (``train``: eq. 12's absolute error).
+    """
     Xt = torch.from_numpy(np.ascontiguousarray(X, dtype=np.float64))
     yt = torch.from_numpy(np.ascontiguousarray(y, dtype=np.float64))
     Xvt = torch.from_numpy(np.ascontiguousarray(Xv, dtype=np.float64))
     yvt = torch.from_numpy(np.ascontiguousarray(yv, dtype=np.float64))
+    sw = _sqrt_weights(weights, len(yt))
+    swv = _sqrt_weights(val_weights, len(yvt))
     m = torch.from_numpy(np.asarray(mask, dtype=bool))
     act = torch.nonzero(m).ravel()
     theta = torch.from_numpy(np.asarray(theta0, dtype=np.float64) * np.asarray(mask, float))
@@ -70,8 +90,10 @@ def fit(spec: NetSpec, theta0: np.ndarray, mask: np.ndarray, X: np.ndarray, y: n
     eye = torch.eye(len(act), dtype=torch.float64)
     yhat, J = spec.jacobian(theta, Xt)
     e = yt - yhat
+    if sw is not None:
+        e, J = sw * e, J * sw
     E = float(e @ e)
-    best = (_sse(spec, theta, Xvt, yvt), theta.clone(), E)
+    best = (_sse(spec, theta, Xvt, yvt, swv), theta.clone(), E)
     fails, log, epochs = 0, [E / n], 0
     for epoch in range(1, cfg.epochs + 1):
         epochs = epoch
@@ -88,10 +110,14 @@ def fit(spec: NetSpec, theta0: np.ndarray, mask: np.ndarray, X: np.ndarray, y: n
                 trial = theta.clone()
                 trial[act] += dp
                 e_new = yt - spec.forward(trial, Xt)
+                if sw is not None:
+                    e_new = sw * e_new
                 E_new = float(e_new @ e_new)
                 if np.isfinite(E_new) and E_new < E:
                     theta, e, E = trial, e_new, E_new
                     J = spec.jacobian(theta, Xt)[1]
+                    if sw is not None:
+                        J = J * sw
                     mu = max(mu * cfg.mu_dec, 1e-20)
                     stepped = True
                     break
@@ -99,7 +125,7 @@ def fit(spec: NetSpec, theta0: np.ndarray, mask: np.ndarray, X: np.ndarray, y: n
         if not stepped:
             break
         log.append(E / n)
-        Ev = _sse(spec, theta, Xvt, yvt)
+        Ev = _sse(spec, theta, Xvt, yvt, swv)
         if Ev < best[0]:
             best, fails = (Ev, theta.clone(), E), 0
         else:

@@ -63,12 +63,21 @@ class ObserverSpec:
     q_ms: float = 1e-9
     q_mL: float = 2e-4
     r: float = 0.0011494 ** 2 / 6.0  # p.u.^2: kalman's (one encoder count, triangular)
+    # One filter per factor, each with the load inertia T2 x factor in its model: a bank
+    # whose estimates bracket a load that is not the nominal one (the network blends them).
+    T2_factors: tuple[float, ...] = (1.0,)
 
     def __post_init__(self) -> None:
         """Refuse settings no filter can be built from."""
+        fs = self.T2_factors
+        if not isinstance(fs, tuple) or not fs or len(fs) > 8 or any(
+                isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f)
+                or f <= 0 for f in fs):
+            raise ModelFileError(f"observer.T2_factors = {shorten(fs)}: expected 1 to 8 "
+                                 "numbers > 0")
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "mean_speed":
+            if f.name in ("mean_speed", "T2_factors"):
                 continue
             if not math.isfinite(v) or v < 0.0:
                 raise ModelFileError(f"observer.{f.name} = {v!r}: expected a finite number "
@@ -79,16 +88,25 @@ class ObserverSpec:
                                      "> 0")
 
     @classmethod
-    def for_preset(cls, preset: str = "rig") -> ObserverSpec:
+    def for_preset(cls, preset: str = "rig",
+                   T2_factors: tuple[float, ...] = (1.0,)) -> ObserverSpec:
         """The settings of ``kalman`` as tuned for the plant preset ``preset``."""
         from twomass_estimators.observers.register import kalman_config
 
         cfg = kalman_config(preset)
-        return cls(**{f.name: getattr(cfg, f.name) for f in fields(cls)})
+        return cls(**{f.name: getattr(cfg, f.name) for f in fields(cls)
+                      if f.name != "T2_factors"}, T2_factors=tuple(T2_factors))
+
+    @property
+    def n_filters(self) -> int:
+        """Filters in the bank (one per T2 factor)."""
+        return len(self.T2_factors)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain form kept in the model file's ``inputs.observer``."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["T2_factors"] = list(self.T2_factors)
+        return out
 
     @classmethod
     def from_dict(cls, data: Any, where: str) -> ObserverSpec:
@@ -100,6 +118,13 @@ class ObserverSpec:
         vals: dict[str, Any] = {}
         for n in names:
             v = data[n]
+            if n == "T2_factors":
+                if not isinstance(v, list) or any(isinstance(x, bool) or not isinstance(
+                        x, (int, float)) for x in v):
+                    raise ModelFileError(f"{where}: inputs.observer.T2_factors = "
+                                         f"{shorten(v)}: expected a list of numbers")
+                vals[n] = tuple(float(x) for x in v)
+                continue
             if n == "mean_speed":
                 if not isinstance(v, bool):
                     raise ModelFileError(f"{where}: inputs.observer.mean_speed = "
@@ -117,11 +142,14 @@ class ObserverSpec:
         """Motor friction at w1 [p.u.], as ``LinearObserver.friction`` compensates it."""
         return self.mf1_c * math.tanh(w1 / self.w_stick) + self.mf1_v * w1
 
-    def matrices(self) -> ObserverMatrices:
-        """The constant-gain recursion of this filter (module docstring)."""
+    def matrices(self) -> list[ObserverMatrices]:
+        """The constant-gain recursion of each filter of the bank (module docstring)."""
+        return [self._matrices(self.T2 * f) for f in self.T2_factors]
+
+    def _matrices(self, T2: float) -> ObserverMatrices:
         from twomass_estimators.observers.model import discretise, input_weights
 
-        m = discretise(self.T1, self.T2, self.Tc, self.Ts, method="zoh",
+        m = discretise(self.T1, T2, self.Tc, self.Ts, method="zoh",
                        mean_speed=self.mean_speed)
         Q = np.diag([self.q_w1, self.q_w2, self.q_ms, self.q_mL])
         R = np.array([[self.r]])
@@ -131,7 +159,7 @@ class ObserverSpec:
             raise ModelFileError("observer: the Riccati equation of these settings has no "
                                  "solution (expected the settings of a working kalman)"
                                  ) from None
-        K = (Pp @ m.H.T / float(m.H @ Pp @ m.H.T + R))[:, 0]
+        K = (Pp @ m.H.T / float((m.H @ Pp @ m.H.T + R)[0, 0]))[:, 0]
         IKH = np.eye(4) - np.outer(K, m.H[0])
         a0, a1 = input_weights(self.Tm, self.Ts)
         return ObserverMatrices(IKH @ m.Ad, IKH @ m.Bd[:, 0] - K * m.D, K, a0, a1)

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from twomass_common.profiles import TUNINGS, ProfileSpec
+from twomass_estimators.neural.lm import LMConfig
 from twomass_estimators.neural.register import PLUS, PLUS_NAMES, ROBUST, ROBUST_NAMES
 from twomass_estimators.neural.train import TrainConfig
 
@@ -132,9 +133,14 @@ PLUS_SEED = 1000  # run i draws its profile from seed PLUS_SEED + i
 # (ROBUST_RANGES, T2 stratified), so that the set is flat over T2 and close to the best
 # a nominal network does at x1.
 _PLUS_PLANT_SEED = 17
-# The observer form: eight Laguerre filters per signal (CF's pole) and kalman's estimate.
+# The observer form: eight Laguerre filters per signal (CF's pole) and the estimates of
+# three steady-state Kalman filters of the rig (kalman's settings), with T2 x0.5, x1 and
+# x2 in their models, so that a load off the nominal one is bracketed; trained towards
+# eq. 12's absolute error (loss mae). One start and 120 epochs before the reweighted
+# rounds: the time of the whole set stays at minutes on two workers.
 _PLUS = TrainConfig(arch="cf", hidden=8, window=8, form="observer", pole=0.85,
-                    observer="rig")
+                    observer="rig", observer_T2="0.5,1,2", loss="mae",
+                    lm=LMConfig(epochs=120, restarts=1))
 
 
 def plus_plants(runs: int = PLUS_RUNS) -> list[dict[str, float]]:

@@ -22,16 +22,20 @@ from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural.arch import ARCHS
 from twomass_estimators.neural.dataset import Dataset, RunArrays, make_dataset
 from twomass_estimators.neural.features import FORMS, InputDesign
-from twomass_estimators.neural.lm import LMConfig, LMResult, train_restarts
+from twomass_estimators.neural.lm import LMConfig, LMResult, fit, train_restarts
 from twomass_estimators.neural.modelfile import NeuralModel
 from twomass_estimators.neural.nets import NetSpec
-from twomass_estimators.neural.observer import ObserverSpec
 from twomass_estimators.neural.norm import TARGETS, Normalisation
+from twomass_estimators.neural.observer import ObserverSpec
 
 __all__ = ["TrainConfig", "dithered", "eq12", "evaluate_rows", "fit_linear", "train"]
 
 # The input design's defaults are InputDesign's (features.py): one default for eq. 10.
 _DESIGN = InputDesign()
+LOSSES = ("mse", "mae")
+# Floor of |residual| in the weights 1 / |r| of the absolute-error rounds, as a share of
+# the median |r|: rows already fitted to within it count as fitted (no division by ~0).
+_MAE_FLOOR = 0.1
 
 
 @dataclass(frozen=True)
@@ -51,6 +55,8 @@ class TrainConfig:
                         lo=0.0, hi=1.0)
     observer: str = param("rig", "plant preset whose tuned kalman the observer form runs "
                           "at a constant gain (observer form only)")
+    observer_T2: str = param("1", "comma-separated factors on T2: one such filter each "
+                             "(observer form only)")
     val_fraction: float = param(0.2, "share of 500-sample blocks held out for validation "
                                 "when no validation bag is given", lo=0.0, hi=1.0)
     seed: int = param(0, "seed of the split and the initial weights", lo=0)
@@ -60,11 +66,23 @@ class TrainConfig:
                              "training inputs [p.u.] (0: none)", lo=0.0, hi=1.0)
     lin_init: bool = param(True, "start half of the restarts from the least-squares "
                            "linear map")
+    loss: str = param("mse", "what training minimises: mse (Levenberg-Marquardt, trainlm) "
+                      "or mae (then reweighted rounds towards eq. 12's mean absolute error)")
+    mae_rounds: int = param(4, "reweighted rounds after the restarts (loss mae only)", lo=1,
+                            hi=50)
+    mae_epochs: int = param(60, "most LM epochs per reweighted round (loss mae only)", lo=1)
     lm: LMConfig = dataclasses.field(default_factory=LMConfig)
 
     def design(self) -> InputDesign:
         """The input design these settings describe."""
-        spec = ObserverSpec.for_preset(self.observer) if self.form == "observer" else None
+        spec = None
+        if self.form == "observer":
+            try:
+                factors = tuple(float(x) for x in self.observer_T2.split(",") if x.strip())
+            except ValueError:
+                raise ConfigError(f"observer_T2 {self.observer_T2!r}: expected "
+                                  "comma-separated numbers > 0") from None
+            spec = ObserverSpec.for_preset(self.observer, factors)
         return InputDesign(self.window, self.form, self.block, self.pole, spec)
 
     def check(self) -> None:
@@ -78,6 +96,8 @@ class TrainConfig:
                               f"{', '.join(TARGETS)}")
         if self.form not in FORMS:
             raise ConfigError(f"--form {self.form!r}: expected one of {', '.join(FORMS)}")
+        if self.loss not in LOSSES:
+            raise ConfigError(f"loss {self.loss!r}: expected one of {', '.join(LOSSES)}")
 
 
 def evaluate_rows(model: NeuralModel, ds: Dataset) -> dict[str, dict[str, float]]:
@@ -115,6 +135,43 @@ def dithered(runs: Sequence[RunArrays], cfg: TrainConfig) -> list[RunArrays]:
             for r in runs]
 
 
+def _weights(r: np.ndarray) -> np.ndarray:
+    """IRLS weights 1 / max(|r|, floor), mean 1: squared error weighted so is |r|."""
+    a = np.abs(r)
+    w = 1.0 / np.maximum(a, _MAE_FLOOR * max(float(np.median(a)), 1e-12))
+    return w / w.mean()
+
+
+def _mae_rounds(spec: NetSpec, theta: np.ndarray, X: np.ndarray, y: np.ndarray,
+                Xv: np.ndarray, yv: np.ndarray,
+                cfg: TrainConfig) -> tuple[np.ndarray, list[dict[str, float]]]:
+    """Reweighted LM rounds from ``theta`` towards the least mean absolute error (eq. 12).
+
+    Each round weighs every row's squared error by 1 / |its residual| of the round
+    before (iteratively reweighted least squares), so that LM's sum of squares becomes
+    the sum of absolute errors at the fixed point. The weights of the best validation
+    mean absolute error over the rounds (the first, unweighted fit included) are kept.
+    """
+    mask = np.ones(spec.size, bool)
+    lm = dataclasses.replace(cfg.lm, epochs=cfg.mae_epochs)
+
+    def mae(th: np.ndarray, A: np.ndarray, b: np.ndarray) -> float:
+        return float(np.mean(np.abs(b - spec.predict(th, A))))
+
+    best, best_v = theta, mae(theta, Xv, yv)
+    log = [{"round": 0, "val_mae": best_v}]
+    cur = theta
+    for k in range(1, cfg.mae_rounds + 1):
+        w = _weights(y - spec.predict(cur, X))
+        wv = _weights(yv - spec.predict(cur, Xv))
+        cur = fit(spec, cur, mask, X, y, Xv, yv, lm, weights=w, val_weights=wv).theta
+        v = mae(cur, Xv, yv)
+        log.append({"round": k, "val_mae": v})
+        if v < best_v:
+            best, best_v = cur, v
+    return best, log
+
+
 def train(runs: Sequence[RunArrays], cfg: TrainConfig, *, val_runs: Sequence[RunArrays] = (),
           progress: Callable[[int, LMResult], None] | None = None) -> NeuralModel:
     """Train the network of ``cfg`` on ``runs``; validation from ``val_runs`` or a split."""
@@ -150,6 +207,10 @@ def train(runs: Sequence[RunArrays], cfg: TrainConfig, *, val_runs: Sequence[Run
         theta = res.theta
         info = {"restart": res.restart, "epochs": res.epochs, "train_mse": res.train_mse,
                 "val_mse": res.val_mse}
+        if cfg.loss == "mae":
+            theta, info["mae_rounds"] = _mae_rounds(spec, theta, Xn[ds.train],
+                                                    yn[ds.train], Xn[ds.val], yn[ds.val],
+                                                    cfg)
     model = NeuralModel(cfg.target, spec, ds.design, norm, theta, np.ones(spec.size, bool))
     model.training = {**_record(cfg, ds), "seconds": round(time.perf_counter() - t0, 2),
                       "lm": info}
