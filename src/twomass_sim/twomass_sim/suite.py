@@ -87,9 +87,9 @@ def evaluate_suite(names: Sequence[str] | None = None, *, plant: str = "rig",
         if n not in chosen:
             raise ConfigError(f"--model {n}=...: {n!r} is not an estimator of this "
                               f"evaluation (expected one of: {', '.join(chosen)})")
+    cfgs = suite_configs(profiles, plant=plant, assignments=assignments)
     for n in chosen:  # a missing model is refused before any simulation runs
         registry.create(n, preset=plant, model=models.get(n))
-    cfgs = suite_configs(profiles, plant=plant, assignments=assignments)
     engine = engine or Engine()
     tasks = [Task(f"suite {p}", profile_figures, (cfg, chosen, models))
              for p, cfg in cfgs.items()]

@@ -73,8 +73,9 @@ def train_plus(*, work: Path, models: Path | None = None, restarts: int | None =
     data = load_runs(bags[:runs])
     test_runs = {f: load_runs([b])[0] for f, b in zip(tests, bags[runs:], strict=True)}
     for i, factors in enumerate(plants):
-        print(f"{PLUS} training run {i}: profile seed {PLUS_SEED + i}, " + ", ".join(
-            f"{k} x{v:.3f}" for k, v in factors.items() if v != 1.0), flush=True)
+        drawn = ", ".join(f"{k} x{v:.3f}" for k, v in factors.items() if v != 1.0)
+        print(f"{PLUS} training run {i}: profile seed {PLUS_SEED + i}, "
+              f"{drawn or 'nominal rig'}", flush=True)
     mine = [(r, t) for r in plus_recipes() for t in targets]
     tasks = [Task(f"{PLUS} {r.name} {t}", make_plus_network,
                   (r.name, r.config(t, restarts), data, test_runs, plants, threads,
