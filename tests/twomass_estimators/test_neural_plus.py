@@ -95,7 +95,7 @@ def test_nn_plus_steps_as_the_whole_run_predicts() -> None:
 
 
 def test_nn_plus_bridges_gaps_and_settles_after_a_long_one() -> None:
-    """A short gap is bridged (valid); one past MAX_GAP re-starts, not valid for SETTLE."""
+    """A short gap is bridged (valid); one past MAX_GAP re-starts, not valid for 2 SETTLE."""
     st = Stepper(registry.create("nn_plus", preset="rig"))
     st.reset()
     w1, me = _measured(400)
@@ -105,7 +105,7 @@ def test_nn_plus_bridges_gaps_and_settles_after_a_long_one() -> None:
     assert ok
     w2, ms, ok = st.step(float(w1[300]), float(me[300]), missed=MAX_GAP + 1)
     assert not ok and math.isfinite(w2) and math.isfinite(ms)
-    for k in range(SETTLE - 1):
+    for k in range(2 * SETTLE - 1):  # the observers' settling: twice the networks' own
         *_, ok = st.step(float(w1[301 + k]), float(me[301 + k]))
     assert ok
     # A NaN sample gives NaN and leaves the history as it was.

@@ -83,8 +83,12 @@ def _random(args: argparse.Namespace) -> int:
     kinds = _names(args.kinds, "--kinds", profiles.KINDS)
     loads = _names(args.loads, "--loads", profiles.LOADS)
     duration = _duration(args.duration)
-    spec = replace(spec, **{k: v for k, v in (("kinds", kinds), ("loads", loads),
-                                              ("duration", duration)) if v is not None})
+    if kinds is not None:
+        spec = replace(spec, kinds=kinds)
+    if loads is not None:
+        spec = replace(spec, loads=loads)
+    if duration is not None:
+        spec = replace(spec, duration=duration)
     spec.check()
     prof = profiles.draw(seed, spec)
     out = _write(prof.scenario, args.out, args.force)

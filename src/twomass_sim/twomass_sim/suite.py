@@ -105,7 +105,8 @@ def evaluate_suite(names: Sequence[str] | None = None, *, plant: str = "rig",
         r: dict[str, Any] = {}
         for s in SIGNALS:
             ref = figures[REFERENCE][n][s]["eq12_percent"]
-            worst = max(held, key=lambda p, s=s: figures[p][n][s]["eq12_percent"])
+            by_profile = {p: figures[p][n][s]["eq12_percent"] for p in held}
+            worst = max(by_profile, key=by_profile.__getitem__)
             r[s] = figures[worst][n][s]["eq12_percent"] / ref if ref > 0 else None
             r[f"worst_{s}"] = worst
         ratio[n] = r

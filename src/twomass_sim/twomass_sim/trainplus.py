@@ -63,7 +63,7 @@ def train_plus(*, work: Path, models: Path | None = None, restarts: int | None =
                          (str(plus_profile_file(i, work)), "rig",
                           work / f"training_{PLUS}_{i}",
                           robust_assignments(factors, seed=100 + i))))
-    tests = {"1": ("testing", [])}
+    tests: dict[str, tuple[str, list[str]]] = {"1": ("testing", [])}
     for f in ("0.5", "2"):
         tests[f] = ("testing", robust_assignments({"T2": float(f)}, seed=0))
     for f, (scen, assign) in tests.items():

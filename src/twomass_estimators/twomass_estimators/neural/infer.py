@@ -57,7 +57,11 @@ class NeuralEstimator:
         self._net = self._nets[0]
         self._push0 = self._push[0]
         self.max_gap = MAX_GAP  # periods bridged at most
-        self.settle = SETTLE  # samples not valid after a re-initialisation
+        # Samples not valid after a re-initialisation. The observer design restarts its
+        # Kalman filters from a steady-state guess of the drive, which a running drive is
+        # not: their load-torque estimate needs about twice the Laguerre filters' memory.
+        observed = any(m.design.observer is not None for m in (w2, ms))
+        self.settle = 2 * SETTLE if observed else SETTLE
         self._held: tuple[float, float] | None = None  # last finite (w1, me)
         self._unsettled = 0
         self._pending = 0  # missed samples to fill before the next one
