@@ -112,11 +112,20 @@ def _train_all(args: argparse.Namespace) -> int:
         print(f"{args.out}: {len(files)} model files for the plant of {args.params}; use "
               f"them with --model {args.out}")
         return 0
+    from twomass_estimators.neural.register import PLUS
+
     presets = [p.strip() for p in args.presets.split(",") if p.strip()]
+    others = [p for p in presets if p != PLUS]
+    models = Path(args.models) if args.models else None
     with engine_of(args) as engine:
-        train_all(presets, work=Path(args.work),
-                  models=Path(args.models) if args.models else None,
-                  restarts=args.restarts, engine=engine, threads=args.threads)
+        if others or not presets:
+            train_all(others, work=Path(args.work), models=models, restarts=args.restarts,
+                      engine=engine, threads=args.threads)
+        if PLUS in presets:
+            from twomass_sim.trainplus import train_plus
+
+            train_plus(work=Path(args.work), models=models, restarts=args.restarts,
+                       engine=engine, threads=args.threads)
     return 0
 
 

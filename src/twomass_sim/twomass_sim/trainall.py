@@ -9,7 +9,7 @@ The set ``rig_robust`` (``--presets rig_robust``) is made from several ``trainin
 on the rig with randomised plant parameters (``shipped.robust_plants``, seeded); its
 networks are tested on ``testing`` of the nominal rig like the others, and on the same
 scenario with T2 halved and doubled. The set ``rig_plus`` (``--presets rig_plus``) is
-made from random profiles as well (``trainplus``).
+made from random profiles by ``trainplus``, which uses the helpers here.
 """
 
 from __future__ import annotations
@@ -110,9 +110,10 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
     pruned from another are tasks of a second round.
     """
     for p in presets:
-        if p not in (*PRESETS, ROBUST, PLUS):
+        if p not in (*PRESETS, ROBUST):
+            why = f" ({PLUS} is made by trainplus.train_plus)" if p == PLUS else ""
             raise ConfigError(f"preset {p!r}: expected one of {', '.join(PRESETS)}, "
-                              f"{ROBUST}, {PLUS}")
+                              f"{ROBUST}{why}")
     root = models or MODELS_DIR
     engine = engine or Engine()
     quiet = not engine.in_process
@@ -120,12 +121,6 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
         if preset == ROBUST:
             train_robust(work=work, models=root, restarts=restarts, engine=engine,
                          threads=threads)
-            continue
-        if preset == PLUS:
-            from twomass_sim.trainplus import train_plus  # it imports this module
-
-            train_plus(work=work, models=root, restarts=restarts, engine=engine,
-                       threads=threads)
             continue
         train_bag = simulate_bag("training", preset, work / f"training_{preset}")
         test_bag = simulate_bag("testing", preset, work / f"testing_{preset}")

@@ -12,6 +12,7 @@ halved and doubled; the held-out suite is never simulated here.
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 from typing import Any
 
@@ -39,14 +40,11 @@ __all__ = ["make_plus_network", "plus_profile_file", "train_plus"]
 
 def plus_profile_file(i: int, work: Path) -> Path:
     """Write the random profile of training run ``i`` into ``work``; returns its path."""
-    import yaml
-
     scen = draw(PLUS_SEED + i, PLUS_PROFILES).scenario
     path = work / f"profile_{PLUS}_{i}.yaml"
     work.mkdir(parents=True, exist_ok=True)
-    write_text(path, yaml.safe_dump(scen.to_dict(), sort_keys=False, default_flow_style=None),
-               "profile file",
-               force=True)
+    # JSON is YAML: the scenario loader reads it, and the values round-trip exactly.
+    write_text(path, json.dumps(scen.to_dict(), indent=1) + "\n", "profile file", force=True)
     return path
 
 
