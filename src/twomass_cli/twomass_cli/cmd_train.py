@@ -112,11 +112,20 @@ def _train_all(args: argparse.Namespace) -> int:
         print(f"{args.out}: {len(files)} model files for the plant of {args.params}; use "
               f"them with --model {args.out}")
         return 0
+    from twomass_estimators.neural.register import PLUS
+
     presets = [p.strip() for p in args.presets.split(",") if p.strip()]
+    others = [p for p in presets if p != PLUS]
+    models = Path(args.models) if args.models else None
     with engine_of(args) as engine:
-        train_all(presets, work=Path(args.work),
-                  models=Path(args.models) if args.models else None,
-                  restarts=args.restarts, engine=engine, threads=args.threads)
+        if others or not presets:
+            train_all(others, work=Path(args.work), models=models, restarts=args.restarts,
+                      engine=engine, threads=args.threads)
+        if PLUS in presets:
+            from twomass_sim.trainplus import train_plus
+
+            train_plus(work=Path(args.work), models=models, restarts=args.restarts,
+                       engine=engine, threads=args.threads)
     return 0
 
 
@@ -145,9 +154,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     _force_option(p)
     p.add_argument("--hidden", type=int, help="hidden units (default 8)")
     p.add_argument("--window", type=int, help="samples or filters per signal (default 3)")
-    p.add_argument("--form", help="raw, diff (default) or laguerre")
+    p.add_argument("--form", help="raw, diff (default), laguerre or observer (Laguerre "
+                   "filters and a steady-state Kalman filter's estimate, as nn_plus)")
     p.add_argument("--block", type=int, help="samples per block mean (default 1)")
-    p.add_argument("--pole", type=float, help="Laguerre pole (laguerre form)")
+    p.add_argument("--pole", type=float, help="Laguerre pole (laguerre and observer forms)")
     p.add_argument("--val-fraction", type=float, help="held-out share (default 0.2)")
     p.add_argument("--restarts", type=int, help="random restarts (default 6)")
     p.add_argument("--seed", type=int, help="seed (default 0)")
@@ -176,7 +186,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     a = sub.add_parser("train-all", help="simulate the training runs and remake every "
                        "shipped model (clean and rig)")
     a.add_argument("--presets", default="clean,rig", help="measurement presets (default "
-                   "clean,rig)")
+                   "clean,rig), or the sets rig_robust (randomised plants) and rig_plus "
+                   "(nn_plus: random profiles and randomised plants)")
     a.add_argument("--work", default="/tmp/twomass-train-all", help="folder for the "
                    "simulated bags (default /tmp/twomass-train-all)")
     a.add_argument("--models", help="where to write the model sets (default: the shipped "

@@ -8,7 +8,8 @@ for training or selection, gives the test metrics kept in each model file.
 The set ``rig_robust`` (``--presets rig_robust``) is made from several ``training`` runs
 on the rig with randomised plant parameters (``shipped.robust_plants``, seeded); its
 networks are tested on ``testing`` of the nominal rig like the others, and on the same
-scenario with T2 halved and doubled.
+scenario with T2 halved and doubled. The set ``rig_plus`` (``--presets rig_plus``) is
+made from random profiles by ``trainplus``, which uses the helpers here.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from twomass_estimators.neural.progress import prune_one, train_one
 from twomass_estimators.neural.prune import PruneConfig
 from twomass_estimators.neural.register import MODELS_DIR
 from twomass_estimators.neural.shipped import (
+    PLUS,
     PRESETS,
     ROBUST,
     ROBUST_RUNS,
@@ -109,8 +111,9 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
     """
     for p in presets:
         if p not in (*PRESETS, ROBUST):
+            why = f" ({PLUS} is made by trainplus.train_plus)" if p == PLUS else ""
             raise ConfigError(f"preset {p!r}: expected one of {', '.join(PRESETS)}, "
-                              f"{ROBUST}")
+                              f"{ROBUST}{why}")
     root = models or MODELS_DIR
     engine = engine or Engine()
     quiet = not engine.in_process
