@@ -66,15 +66,16 @@ def test_inference_path_imports_no_torch() -> None:
 
 
 def test_bridge_fills_the_windows_on_a_line() -> None:
-    """A bridged gap pushes the missed samples between the held sample and the next."""
+    """A bridged gap pushes the missed samples: w1 on the line between the held sample and
+    the next, me at the next one's value (the held command, as the torque loop makes it)."""
     from twomass_estimators.neural.register import create
 
     a, b = create("nn_ff_opt"), create("nn_ff_opt")
     for e in (a, b):
         e.reset()
         e.step(0.1, 0.2)
-    for w1, me in ((0.125, 0.225), (0.15, 0.25), (0.175, 0.275)):
-        a.step(w1, me)
+    for w1 in (0.125, 0.15, 0.175):
+        a.step(w1, 0.3)
     assert b.bridge(3) and b.valid
     # Equal up to the rounding of the interpolated samples.
     assert np.allclose(a.step(0.2, 0.3), b.step(0.2, 0.3), rtol=0, atol=1e-12)

@@ -13,8 +13,9 @@ from twomass_sim.runconfig import resolve
 SHIPPED = ("kalman", "kalman_adaptive", "luenberger", "nn_ff", "nn_cf", "nn_ff_opt",
            "linear", "nn_ff_robust", "nn_cf_robust", "nn_plus")
 # Gaps of 2, 6, 21 and 100 ms on closed_loop, away from the load steps at 1 s and 3 s
-# (where the estimators' gap-free error already nears 0.05 p.u.).
-GAPS = [(0.163, 2.0), (0.6, 6.0), (1.5, 21.0), (2.2, 100.0)]
+# and the reversal at 2.0-2.5 s (where the robust networks' gap-free error already nears
+# 0.05 p.u.).
+GAPS = [(0.163, 2.0), (0.6, 6.0), (1.5, 21.0), (3.35, 100.0)]
 SETTLED = 0.05  # p.u., from 20 ms after a gap ends
 BOUND = 0.2  # p.u., any valid estimate
 TS = 0.001

@@ -57,11 +57,12 @@ class NeuralEstimator:
         self._net = self._nets[0]
         self._push0 = self._push[0]
         self.max_gap = MAX_GAP  # periods bridged at most
-        # Samples not valid after a re-initialisation. The observer design restarts its
-        # Kalman filters from a steady-state guess of the drive, which a running drive is
-        # not: their load-torque estimate needs about twice the Laguerre filters' memory.
-        observed = any(m.design.observer is not None for m in (w2, ms))
-        self.settle = 2 * SETTLE if observed else SETTLE
+        # Samples not valid after a re-initialisation: twice SETTLE. A window restarts
+        # filled with its first sample, which a running drive's history is not, and the
+        # Laguerre filter banks forget it only over a few of their time constants (the
+        # robust cascade network was still 0.052 p.u. off 41 samples after a restart);
+        # the observer design's Kalman filters restart from a steady-state guess too.
+        self.settle = 2 * SETTLE
         self._held: tuple[float, float] | None = None  # last finite (w1, me)
         self._unsettled = 0
         self._pending = 0  # missed samples to fill before the next one
@@ -75,14 +76,17 @@ class NeuralEstimator:
         self._pending = 0
 
     def _fill(self, w1: float, me: float) -> None:
-        """Push the missed samples, on the line from the held sample to this one."""
+        """Push the missed samples: w1 on the line from the held sample to this one, me
+        at this one's value (a converter holds its last command over the gap, and the
+        torque loop, far faster than a period, is there from the gap's first sample:
+        a torque on the line would read as shaft torque that never was)."""
         n, self._pending = self._pending, 0
         assert self._held is not None
-        w1a, mea = self._held
+        w1a = self._held[0]
         for j in range(1, n + 1):
             f = j / (n + 1)
             for push in self._push:
-                push(w1a + f * (w1 - w1a), mea + f * (me - mea))
+                push(w1a + f * (w1 - w1a), me)
 
     @property
     def valid(self) -> bool:
@@ -92,11 +96,11 @@ class NeuralEstimator:
     def bridge(self, n: int) -> bool:
         """n periods were missed before the next sample: the windows are filled.
 
-        Every input stream (delay line or Laguerre filter bank) takes n samples on the
-        straight line from the held (last) sample to the next one, pushed when that
-        sample arrives, so the windows keep one spacing. A gap longer than ``max_gap``
-        re-initialises instead (False): the next sample is sample 0 of the windows, and
-        the estimate is not valid for ``settle`` samples.
+        Every input stream (delay line or Laguerre filter bank) takes n samples, pushed
+        when the next sample arrives, so the windows keep one spacing: w1 on the straight
+        line from the held (last) sample to the next one, me at the next one's value.
+        A gap longer than ``max_gap`` re-initialises instead (False): the next sample is
+        sample 0 of the windows, and the estimate is not valid for ``settle`` samples.
         """
         if n <= 0:
             return True
