@@ -180,7 +180,8 @@ def test_use_of_a_source_that_fails_at_once_is_reported_as_a_fall_back(
     scen.write_text(LONG.format(duration=30.0))  # the test stops it long before
     launch_graph("--scenario", str(scen), "--plant", "clean", "--mode", "realtime",
                  "--keep-running")
-    assert ros_client.set_parameters("/controller", {"feedback_timeout": 0.02}) == [(True, "")]
+    # Long enough for a test node's lag on a busy machine, short against `use`'s 0.3 s look.
+    assert ros_client.set_parameters("/controller", {"feedback_timeout": 0.1}) == [(True, "")]
     node = ros_client.node
     pub = node.create_publisher(JointState, topics.estimate_topic("flaky"), SAMPLE_QOS)
     fed_back: list[bool] = []
@@ -205,6 +206,6 @@ def test_use_of_a_source_that_fails_at_once_is_reported_as_a_fall_back(
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     ros_client.spin_until(lambda: proc.poll() is not None, 60.0, "twomass use to end")
     out, err = proc.communicate()
-    assert fed_back, "the controller never fed the source back"
+    assert fed_back, ("the controller never fed the source back", out, err)
     assert proc.returncode == 2, (out, err)
     assert "fed flaky back from t = " in err and "but fell back to none at t = " in err, err

@@ -62,6 +62,7 @@ __all__ = ["LaunchResult", "run_graph"]
 
 READY_TIMEOUT = 60.0  # s for every process to start and connect (imports, DDS discovery)
 SETTLE = 0.3  # s between "every endpoint visible" and the first sample: DDS matching
+START_WAIT = 30.0  # s for the plant to answer the start (its parameter services, on a busy machine)
 # s to look for another graph on the domain before starting: loopback discovery
 # announces a participant within a few tens of ms, so this is ample; over a network
 # (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET or SYSTEM_DEFAULT) a busy host may take longer.
@@ -330,7 +331,7 @@ class _Run:
             f"{f', {len(remote)} on other hosts' if split else ''}); running "
             f"{cfg.scenario.name} ({n} samples, {mode}"
             f"{f', rate {self._rate():g}' if self._rate() else ''})")
-        set_parameter(ros.node, ros.executor, plant_fqn, "running", "true")
+        set_parameter(ros.node, ros.executor, plant_fqn, "running", "true", timeout=START_WAIT)
         t_start = self.t_start = time.perf_counter()
         next_check = time.monotonic() + REMOTE_CHECK
         # 4. watch
