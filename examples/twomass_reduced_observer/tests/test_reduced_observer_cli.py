@@ -74,8 +74,14 @@ def test_swapped_in_on_a_running_graph(installed: dict[str, str], launch_graph: 
                            env=env, capture_output=True, text=True, timeout=120)
     assert start.returncode == 0, start.stderr
     cmd = ros_client.record(topics.COMMAND, topics.COMMAND_NAMES)
-    assert ros_client.set_parameters("/controller", {"feedback": "reduced_observer"}) == [
-        (True, "")]
+    # As `twomass use` does: the controller may not have discovered a node started a
+    # moment ago, and refuses it until then.
+    for _ in range(20):
+        res = ros_client.set_parameters("/controller", {"feedback": "reduced_observer"})
+        if res == [(True, "")] or "no node publishes" not in res[0][1]:
+            break
+        ros_client.spin(0.2)
+    assert res == [(True, "")]
     ros_client.wait_for(cmd, lambda s: len(s) > 0 and s.frame_ids[-1] == "reduced_observer",
                         30.0, "commands fed by reduced_observer")
     frames = cmd.frame_ids

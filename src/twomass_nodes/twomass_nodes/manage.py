@@ -331,7 +331,7 @@ def use(node: Node, ex: Executor, source: str, timeout: float = 10.0) -> float:
 
     sub = node.create_subscription(JointState, topics.COMMAND, on_command, qos)
     try:
-        set_parameter(node, ex, ctrl, "feedback", source)
+        _set_feedback(node, ex, ctrl, source)
         if not spin_until(ex, lambda: bool(got), timeout):
             last = _last_event(node, ex)
             why = f"; the controller's last event: {last}" if last else " (is the run going?)"
@@ -349,6 +349,21 @@ def use(node: Node, ex: Executor, source: str, timeout: float = 10.0) -> float:
     finally:
         node.destroy_subscription(sub)
     return got[0]
+
+
+def _set_feedback(node: Node, ex: Executor, ctrl: str, source: str) -> None:
+    """Ask the controller to feed ``source`` back. An estimator started a moment ago may
+    not be in the controller's discovery yet (it is in ours): a refusal for that alone
+    is asked again for up to DISCOVERY_MAX."""
+    end = time.monotonic() + DISCOVERY_MAX
+    while True:
+        try:
+            set_parameter(node, ex, ctrl, "feedback", source)
+            return
+        except ConfigError as exc:
+            if "no node publishes" not in str(exc) or time.monotonic() > end:
+                raise
+            spin_until(ex, lambda: False, 0.2)
 
 
 def _last_event(node: Node, ex: Executor) -> str:
