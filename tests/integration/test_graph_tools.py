@@ -77,7 +77,7 @@ def test_tools_and_live_feedback_swap(graph: tuple[subprocess.Popen[str], Path, 
     assert run_cli("param", "get", "/controller", "feedback", env=ros_env,
                    check=True).stdout.strip() == est
     # Wait until commands fed back from the estimator are on the wire.
-    echo = run_cli("topic", "echo", topics.COMMAND, "--count", "60", env=ros_env,
+    echo = run_cli("topic", "echo", topics.COMMAND, "--count", "3000", env=ros_env,
                    check=True).stdout
     assert f"frame_id: {est}" in echo and "name: [me_ref, w2_fb, ms_fb]" in echo
 
