@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import threading
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -28,15 +29,31 @@ from typing import Any
 
 from twomass_common.errors import ConfigError, TwomassError
 
-__all__ = ["SCHEDULER_ENV", "Engine", "Task", "TaskError", "TaskFailed"]
+__all__ = ["SCHEDULER_ENV", "After", "Engine", "Task", "TaskError", "TaskFailed"]
 
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 # A local worker's settings: no statistical profiler and no GIL monitor. Both are threads
 # that take the GIL every few milliseconds; on a loaded machine every such handover waits
-# for the OS to run the other thread, and the task's own thread slows down. (A cluster's
-# workers: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False and the like, docs/scale-out.md.)
+# for the OS to run the other thread, and the task's own thread slows down. And glibc's
+# own malloc tuning: Dask's nanny sets MALLOC_TRIM_THRESHOLD_ in every worker, and a fixed
+# trim threshold switches off glibc's dynamic mmap threshold, so each large temporary
+# array of numpy or torch is a fresh mmap and its page faults: training a network took
+# 2.3x as long in a worker as in this process. (A cluster's workers: the same settings in
+# their Dask configuration, docs/scale-out.md.)
 QUIET_WORKER = {"distributed.worker.profile.enabled": False,
-                "distributed.admin.system-monitor.gil.enabled": False}
+                "distributed.admin.system-monitor.gil.enabled": False,
+                "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+
+
+@dataclass(frozen=True)
+class After:
+    """In a task's arguments: the result of the earlier task ``index`` of the same run.
+
+    The task then starts as soon as that one is done, on any worker, without waiting
+    for the rest of the run (a network pruned from a trained one).
+    """
+
+    index: int
 
 
 @dataclass(frozen=True)
@@ -80,6 +97,8 @@ class Engine:
         self.scheduler = scheduler
         self._client: Any = None
         self._cluster: Any = None
+        self._starting: threading.Thread | None = None
+        self._start_error: Exception | None = None
 
     @classmethod
     def from_options(cls, workers: int | None, scheduler: str | None) -> Engine:
@@ -109,10 +128,35 @@ class Engine:
                  tb: TracebackType | None) -> None:
         self.close()
 
+    def start(self) -> None:
+        """Start the cluster (or connect to the scheduler) in the background, so that its
+        workers come up while this process prepares the tasks; ``run`` waits for it."""
+        if self.in_process or self._client is not None or self._starting is not None:
+            return
+
+        def connect() -> None:
+            try:
+                self._open()
+            except Exception as exc:  # raised in the caller by _connect
+                self._start_error = exc
+
+        self._starting = threading.Thread(target=connect, name="dask-start", daemon=True)
+        self._starting.start()
+
     def _connect(self) -> Any:
         """The Dask client, starting the local cluster on first use."""
-        if self._client is not None:
-            return self._client
+        if self._starting is not None:
+            self._starting.join()
+            self._starting = None
+            if self._start_error is not None:
+                exc, self._start_error = self._start_error, None
+                raise exc
+        if self._client is None:
+            self._open()
+        return self._client
+
+    def _open(self) -> None:
+        """Connect to the scheduler, or start the local cluster and connect to it."""
         import dask
         from distributed import Client, LocalCluster
 
@@ -132,10 +176,12 @@ class Engine:
                                              processes=True, dashboard_address=None,
                                              silence_logs=logging.CRITICAL)
             self._client = Client(self._cluster)
-        return self._client
 
     def close(self) -> None:
         """Disconnect, and stop a local cluster with every worker it started."""
+        if self._starting is not None:
+            self._starting.join()
+            self._starting = None
         client, cluster = self._client, self._cluster
         self._client = self._cluster = None
         if client is not None:
@@ -146,8 +192,15 @@ class Engine:
     def run(self, tasks: Sequence[Task], desc: str,
             on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
         """Every task's result, in the order of ``tasks``; ``on_result(i, result)`` as each
-        one arrives. The first task to raise stops the run (TaskFailed for bad input)."""
+        one arrives. The first task to raise stops the run (TaskFailed for bad input).
+        An ``After(j)`` among a task's arguments is task j's result (j before it)."""
         from tqdm import tqdm
+
+        for i, t in enumerate(tasks):
+            for a in t.args:
+                if isinstance(a, After) and not 0 <= a.index < i:
+                    raise ValueError(f"task {t.name}: After({a.index}) is not an earlier "
+                                     "task of the run")
 
         bar = tqdm(total=len(tasks), desc=desc, unit="task", file=sys.stderr, leave=False,
                    disable=None)
@@ -161,10 +214,10 @@ class Engine:
     @staticmethod
     def _run_here(tasks: Sequence[Task], bar: Any,
                   on_result: Callable[[int, Any], None] | None) -> list[Any]:
-        out = []
+        out: list[Any] = []
         for i, t in enumerate(tasks):
             try:
-                res = t.fn(*t.args)
+                res = t.fn(*(out[a.index] if isinstance(a, After) else a for a in t.args))
             except (KeyboardInterrupt, SystemExit):
                 raise
             except Exception as exc:
@@ -186,9 +239,11 @@ class Engine:
         # tasks are still two tasks.
         # Priorities in the tasks' order: the scheduler would otherwise pick among tasks
         # submitted together by other criteria, and a failing one could run last.
-        futures = [client.submit(t.fn, *t.args, key=f"{t.name}-{run_id}-{i}", pure=False,
-                                 priority=len(tasks) - i)
-                   for i, t in enumerate(tasks)]
+        futures: list[Any] = []
+        for i, t in enumerate(tasks):
+            args = (futures[a.index] if isinstance(a, After) else a for a in t.args)
+            futures.append(client.submit(t.fn, *args, key=f"{t.name}-{run_id}-{i}",
+                                         pure=False, priority=len(tasks) - i))
         index = {f.key: i for i, f in enumerate(futures)}
         results: list[Any] = [None] * len(tasks)
         try:

@@ -39,11 +39,12 @@ from twomass_estimators.neural.shipped import (
 )
 from twomass_estimators.neural.threads import set_threads
 from twomass_sim import simulate
-from twomass_sim.cluster import Engine, Task
+from twomass_sim.cluster import After, Engine, Task
 from twomass_sim.runconfig import resolve
 
 __all__ = ["make_network", "make_robust_network", "prune_network", "robust_assignments",
-           "simulate_bag", "train_all", "train_robust", "without_clock"]
+           "save_randomised_set", "simulate_bag", "train_all", "train_robust",
+           "without_clock"]
 
 
 def simulate_bag(scenario: str, preset: str, out: Path,
@@ -116,6 +117,7 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
                               f"{ROBUST}{why}")
     root = models or MODELS_DIR
     engine = engine or Engine()
+    engine.start()  # the workers come up while the bags are simulated
     quiet = not engine.in_process
     for preset in presets:
         if preset == ROBUST:
@@ -126,27 +128,27 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
         test_bag = simulate_bag("testing", preset, work / f"testing_{preset}")
         runs = load_runs([train_bag])
         test_run = load_runs([test_bag])[0]
-        made: dict[tuple[str, str], NeuralModel] = {}
-        todo = [(r, t) for r in recipes(preset) for t in ("w2", "ms")]
-        for rnd in (False, True):  # trained first, then those pruned from them
-            mine = [(r, t) for r, t in todo if bool(r.prune_from) == rnd]
-            tasks = [Task(f"{preset} {r.name} {t}", prune_network,
-                          (preset, r.name, made[(r.prune_from, t)], runs, test_run, threads,
-                           quiet))
-                     if rnd else
-                     Task(f"{preset} {r.name} {t}", make_network,
-                          (preset, r.name, r.config(t, restarts), runs, test_run, threads,
-                           quiet))
-                     for r, t in mine]
-            for (recipe, target), model in zip(mine, engine.run(tasks, f"train {preset}"),
-                                               strict=True):
-                made[(recipe.name, target)] = model
-                path = root / preset / f"{recipe.name}_{target}.json"
-                modelfile.save(without_clock(model), path, force=True)  # remakes the set
-                t = model.metrics["test"]
-                print(f"{preset:5s} {recipe.name:9s} {target}: {model.connections:2d} "
-                      f"connections, testing eq. 12 {t['eq12_percent']:.4f} %, max "
-                      f"{t['max_abs']:.4f} p.u. -> {path}", flush=True)
+        # Trained networks first, each pruned one after its own trained one only: one run,
+        # so that a pruning starts as soon as its network is done.
+        todo = sorted(((r, t) for r in recipes(preset) for t in ("w2", "ms")),
+                      key=lambda rt: bool(rt[0].prune_from))
+        at = {(r.name, t): i for i, (r, t) in enumerate(todo)}
+        tasks = [Task(f"{preset} {r.name} {t}", prune_network,
+                      (preset, r.name, After(at[(r.prune_from, t)]), runs, test_run,
+                       threads, quiet))
+                 if r.prune_from else
+                 Task(f"{preset} {r.name} {t}", make_network,
+                      (preset, r.name, r.config(t, restarts), runs, test_run, threads,
+                       quiet))
+                 for r, t in todo]
+        for (recipe, target), model in zip(todo, engine.run(tasks, f"train {preset}"),
+                                           strict=True):
+            path = root / preset / f"{recipe.name}_{target}.json"
+            modelfile.save(without_clock(model), path, force=True)  # remakes the set
+            t = model.metrics["test"]
+            print(f"{preset:5s} {recipe.name:9s} {target}: {model.connections:2d} "
+                  f"connections, testing eq. 12 {t['eq12_percent']:.4f} %, max "
+                  f"{t['max_abs']:.4f} p.u. -> {path}", flush=True)
 
 
 def robust_assignments(factors: dict[str, float], seed: int) -> list[str]:
@@ -188,13 +190,19 @@ def train_robust(*, work: Path, models: Path | None = None, restarts: int | None
     tasks = [Task(f"{ROBUST} {r.name} {t}", make_robust_network,
                   (r.name, r.config(t, restarts), data, test_runs, plants, seed, threads,
                    not engine.in_process)) for r, t in mine]
-    for (recipe, target), model in zip(mine, engine.run(tasks, f"train {ROBUST}"),
-                                       strict=True):
-        path = root / ROBUST / f"{recipe.name}_{target}.json"
+    save_randomised_set(root / ROBUST, mine, engine.run(tasks, f"train {ROBUST}"))
+
+
+def save_randomised_set(folder: Path, made: list[tuple[Any, str]],
+                        models: list[NeuralModel]) -> None:
+    """Save a randomised-plant set's networks (``made``: (recipe, target) of each) into
+    ``folder`` and print their eq. 12 at T2 halved, nominal and doubled."""
+    for (recipe, target), model in zip(made, models, strict=True):
+        path = folder / f"{recipe.name}_{target}.json"
         modelfile.save(without_clock(model), path, force=True)  # remakes the set
         t = [model.metrics[k]["eq12_percent"] for k in ("test_T2x0.5", "test",
                                                         "test_T2x2")]
-        print(f"{ROBUST} {recipe.name} {target}: {model.connections} connections, "
+        print(f"{folder.name} {recipe.name} {target}: {model.connections} connections, "
               f"testing eq. 12 at T2 x0.5 / x1 / x2: {t[0]:.4f} / {t[1]:.4f} / "
               f"{t[2]:.4f} % -> {path}", flush=True)
 

@@ -18,7 +18,6 @@ from typing import Any
 
 from twomass_common.files import write_text
 from twomass_common.profiles import draw
-from twomass_estimators.neural import modelfile
 from twomass_estimators.neural.dataset import load_runs
 from twomass_estimators.neural.modelfile import NeuralModel
 from twomass_estimators.neural.progress import train_one
@@ -33,7 +32,12 @@ from twomass_estimators.neural.shipped import (
 )
 from twomass_estimators.neural.threads import set_threads
 from twomass_sim.cluster import Engine, Task
-from twomass_sim.trainall import _test_metrics, robust_assignments, simulate_bag, without_clock
+from twomass_sim.trainall import (
+    _test_metrics,
+    robust_assignments,
+    save_randomised_set,
+    simulate_bag,
+)
 
 __all__ = ["make_plus_network", "plus_profile_file", "train_plus"]
 
@@ -78,15 +82,7 @@ def train_plus(*, work: Path, models: Path | None = None, restarts: int | None =
     tasks = [Task(f"{PLUS} {r.name} {t}", make_plus_network,
                   (r.name, r.config(t, restarts), data, test_runs, plants, threads,
                    not engine.in_process)) for r, t in mine]
-    for (recipe, target), model in zip(mine, engine.run(tasks, f"train {PLUS}"),
-                                       strict=True):
-        path = root / PLUS / f"{recipe.name}_{target}.json"
-        modelfile.save(without_clock(model), path, force=True)  # remakes the set
-        t = [model.metrics[k]["eq12_percent"] for k in ("test_T2x0.5", "test",
-                                                        "test_T2x2")]
-        print(f"{PLUS} {recipe.name} {target}: {model.connections} connections, "
-              f"testing eq. 12 at T2 x0.5 / x1 / x2: {t[0]:.4f} / {t[1]:.4f} / "
-              f"{t[2]:.4f} % -> {path}", flush=True)
+    save_randomised_set(root / PLUS, mine, engine.run(tasks, f"train {PLUS}"))
 
 
 def make_plus_network(name: str, cfg: Any, data: Any, test_runs: dict[str, Any],
