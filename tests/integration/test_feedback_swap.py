@@ -160,6 +160,10 @@ def test_start_reload_stop_on_a_running_graph(mode: str, launch_graph: Any,
     assert res.returncode == 0, res.stderr
     listing = json.loads(run_cli("estimator", "list", "--json", env=env, timeout=60).stdout)
     assert all(r["name"] != "luenberger" for r in listing)
+    # Stop returns once the process has ended: a start of the same name right after is
+    # not refused as running.
+    res = run_cli("estimator", "start", "luenberger", env=env, timeout=120)
+    assert res.returncode == 0, res.stderr
     assert g.stop() == 0, g.output
     run = read_run(bag)
     rec = run.topic(topics.estimate_topic("luenberger"))

@@ -250,9 +250,18 @@ def test_client_setpoint_in_a_realtime_run(launch_graph: Any, ros_client: RosCli
             _params(client, ["/reference.follow_scenario"])
             client.subscribe_parameters(["/reference.follow_scenario"])
             channel = client.advertise(topics.REFERENCE, "json", "")
-            client.publish(channel, b'{"w_ref": 9.0}')
-            client.until(lambda: any("w_ref 9: expected a finite speed" in m
-                                     for m in client.errors()), 10, "the refusal")
+            # Until the viewer has the run's run_info (latched, it may come after the
+            # client connected) it refuses every setpoint as "the run is not known yet".
+            end = time.monotonic() + 20
+            while True:
+                client.publish(channel, b'{"w_ref": 9.0}')
+                try:
+                    client.until(lambda: any("w_ref 9: expected a finite speed" in m
+                                             for m in client.errors()), 1, "the refusal")
+                    break
+                except AssertionError:
+                    if time.monotonic() > end:
+                        raise
             client.publish(channel, b'{"w_ref": 0.42}')
             client.until(lambda: client.params.get("/reference.follow_scenario") is False,
                          10, "follow_scenario false")

@@ -88,6 +88,8 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         if self.kind not in registry.available():
             raise ConfigError(f"unknown estimator {self.kind!r} (expected one of: "
                               f"{', '.join(registry.available())})")
+        # Read once: a look at the entry points takes tens of ms, in the sample loop.
+        self._origin = registry.origin(self.kind)
         # An estimator with a typed config (kalman, luenberger) gets one read-only ROS
         # parameter per field, described and range-checked, overridable with -p.
         cfg = registry.config_of(self.kind, preset=self.preset, model=self._model())
@@ -231,7 +233,7 @@ class EstimatorNode(LifecycleNodeMixin, SampleNode):  # type: ignore[misc]
         """``~/describe``: what ``twomass estimator list`` shows, as JSON."""
         response.success = True
         response.message = json.dumps({
-            "name": self.kind, "implementation": registry.origin(self.kind),
+            "name": self.kind, "implementation": self._origin,
             "state": self.state_label(), "model": self._model() or "",
             "preset": self.preset, "samples": self.samples, "generation": self.generation,
             "topic": self.topic, "last_error": self.last_error, "mode": self.mode})

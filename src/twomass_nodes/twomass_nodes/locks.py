@@ -18,12 +18,13 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 from twomass_common.errors import ConfigError
 
-__all__ = ["busy_domain", "domain_held", "domain_lock", "estimator_lock"]
+__all__ = ["busy_domain", "domain_held", "domain_lock", "estimator_ended", "estimator_lock"]
 
 LOCK_DIR = Path("/tmp")
 _held: set[str] = set()
@@ -108,3 +109,27 @@ def estimator_lock(dom: str, name: str) -> int | None:
                           f"{name} --model FILE' replaces its model") from None
     os.set_inheritable(fd, True)
     return fd
+
+
+def estimator_ended(dom: str, name: str, timeout: float) -> bool:
+    """Wait until no process on this machine holds the lock of estimator ``name``: the
+    process that `twomass estimator start` made has ended. True at once for an estimator
+    no start made (a graph's own); False if it still runs after ``timeout`` s."""
+    fd = _open(f"twomass-domain-{dom}-estimator-{name}.lock", create=False) \
+        if dom.isdigit() else None
+    if fd is None:
+        return True
+    try:
+        end = time.monotonic() + timeout
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if time.monotonic() > end:
+                    return False
+                time.sleep(0.05)
+                continue
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return True
+    finally:
+        os.close(fd)

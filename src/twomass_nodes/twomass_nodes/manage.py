@@ -29,7 +29,7 @@ from std_srvs.srv import Trigger
 from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_nodes.executor import spin_until
-from twomass_nodes.paramclient import get_parameters, set_parameter, wait_for
+from twomass_nodes.paramclient import get_parameters, set_parameter
 from twomass_nodes.qos import LATCHED_QOS, SAMPLE_DEPTH
 
 __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "find",
@@ -77,16 +77,27 @@ def _fqn(name: str, ns: str) -> str:
 
 
 def _call(node: Node, ex: Executor, srv_type: Any, service: str, request: Any,
-          timeout: float = SERVICE_WAIT) -> Any:
-    """Call ``service`` and return the answer; a missing or silent service is a ConfigError."""
-    client = node.create_client(srv_type, service)
-    try:
-        # Discovery runs on DDS's own threads: waiting needs no spinning.
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise ConfigError(f"service {service} not found within {timeout:g} s")
-        return wait_for(ex, client.call_async(request), timeout, service)
-    finally:
-        node.destroy_client(client)
+          timeout: float = SERVICE_WAIT, *, again: bool = True) -> Any:
+    """Call ``service`` and return the answer; a missing or silent service is a ConfigError.
+
+    A question (``again``) is asked once more when no answer comes: a fresh client's
+    request can reach a server that has not matched the client's reader of the answers
+    yet, and that answer is lost (seen on a busy machine). A transition is not asked
+    twice (``again=False``, see change_state).
+    """
+    for _ in range(2 if again else 1):
+        client = node.create_client(srv_type, service)
+        try:
+            # Discovery runs on DDS's own threads: waiting needs no spinning.
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise ConfigError(f"service {service} not found within {timeout:g} s")
+            fut = client.call_async(request)
+            ex.spin_until_future_complete(fut, timeout_sec=timeout)
+            if fut.done():
+                return fut.result()
+        finally:
+            node.destroy_client(client)
+    raise ConfigError(f"{service}: no answer within {timeout:g} s")
 
 
 def controller_fqn(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> str:
@@ -214,10 +225,32 @@ def state_of(node: Node, ex: Executor, fqn: str) -> str:
                      GetState.Request()).current_state.label)
 
 
+# The state each transition ends in (rclpy's lifecycle labels).
+_GOAL = {"configure": "inactive", "activate": "active", "deactivate": "inactive",
+         "cleanup": "unconfigured", "shutdown": "finalized"}
+
+
 def change_state(node: Node, ex: Executor, fqn: str, transition: str) -> bool:
-    """Request one lifecycle transition by label; whether the node made it."""
+    """Request one lifecycle transition by label; whether the node made it.
+
+    A lost answer (see _call) is not asked again, which would request the transition
+    twice: the node's state says whether it was made. A node gone after a shutdown
+    made it.
+    """
     req = ChangeState.Request(transition=Transition(label=transition))
-    return bool(_call(node, ex, ChangeState, f"{fqn}/change_state", req).success)
+    try:
+        return bool(_call(node, ex, ChangeState, f"{fqn}/change_state", req,
+                          again=False).success)
+    except ConfigError:
+        try:
+            state = state_of(node, ex, fqn)
+        except ConfigError:
+            if transition == "shutdown":
+                return True
+            raise
+        if state == _GOAL.get(transition):
+            return True
+        raise
 
 
 def run_info(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> dict[str, Any]:

@@ -23,6 +23,7 @@ __all__ = ["check_model", "check_start", "parse_params", "reload", "start", "sto
 
 START_TIMEOUT = 20.0  # s to wait for a started estimator's first estimate
 USE_TIMEOUT = 20.0  # s to wait for the first command that uses a new source
+STOP_WAIT = 10.0  # s for a stopped estimator's process to end
 
 
 def parse_params(items: Sequence[str]) -> list[tuple[str, str]]:
@@ -107,7 +108,7 @@ def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
 
 def stop(node: Node, ex: Executor, name: str) -> str:
     """Stop estimator ``name``; the controller leaves it first if it is fed back."""
-    from twomass_nodes import manage
+    from twomass_nodes import locks, manage
     from twomass_nodes.paramclient import get_parameters
 
     lines = []
@@ -126,6 +127,11 @@ def stop(node: Node, ex: Executor, name: str) -> str:
         manage.change_state(node, ex, fqn, "deactivate")
     if not manage.change_state(node, ex, fqn, "shutdown"):
         raise ConfigError(f"{fqn} refused to shut down (state {state})")
+    # Returns once a started estimator's process has ended, so that a start of the same
+    # name right after is not refused as running.
+    if not locks.estimator_ended(os.environ.get("ROS_DOMAIN_ID", "0"), name, STOP_WAIT):
+        raise ConfigError(f"{fqn} shut down, but its process still runs after "
+                          f"{STOP_WAIT:g} s")
     lines.append(f"stopped {name} ({fqn})")
     return "\n".join(lines)
 
