@@ -5,8 +5,9 @@ gives every test its own DDS domain (``ros_domain``), graphs and nodes as real
 processes (``launch_graph``, ``start_node``) and the test's own rclpy node
 (``ros_client``). ``ros_env`` is the environment those processes get.
 
-``make test`` runs the suite on pytest-xdist workers (``--dist loadfile``): the slowest
-tests start first, and each test module stays on one worker, so that a module-scoped
+``make test`` runs the suite on pytest-xdist workers (``--dist loadfile``): the README's
+run first, the modules without graphs beside it, then the slowest graph modules; each
+test module stays on one worker, so that a module-scoped
 fixture (a bag its tests all read, a colcon build, the README's run) is made once.
 (pytest-xdist's ``loadgroup`` cannot do it with this pytest: it renames a test by an
 attribute pytest 9 no longer reads, so ``xdist_group`` marks group nothing.)
@@ -27,27 +28,45 @@ REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
 
-# The slowest tests (minutes on two cores), started first so that no worker is left
-# with one of them at the end; in this order.
+# The README's examples run first (minutes, one after the other, with a real-time graph
+# among them); beside them the other worker takes the modules that start no graph, so
+# that the README's real-time block never shares the two cores with another real-time
+# graph (a started estimator starved behind two graphs fell 0.25 s behind and was left).
+README_RUN = "tests/test_readme.py"
+# Then the slowest modules of graphs (a minute or more on two cores), in this order, so
+# that no worker is left with one of them at the end.
 SLOW_FIRST = (
-    "tests/test_readme.py::test_readme_examples_run",
     "tests/integration/test_two_hosts.py",
-    "tests/integration/test_view.py",
-    "tests/integration/test_view_operate.py",
-    "tests/test_colcon.py",
     "tests/integration/test_feedback_swap.py",
-    "tests/test_docker.py::test_compose_commands_run_the_demo",
+    "tests/integration/test_view_operate.py",
+    "tests/integration/test_recorder_faults.py",
+    "tests/integration/test_graph_tools.py",
+    "tests/integration/test_missed_samples.py",
+    "tests/integration/test_view.py",
+    "tests/test_colcon.py",
+    "tests/test_docker.py",
 )
+# Modules that start graphs (or a colcon build): after the README's run.
+GRAPHS = ("tests/integration/", "tests/test_colcon.py", "tests/test_docker.py", "examples/",
+          "tests/twomass_estimators/test_plugin.py", "tests/twomass_cli/test_experiment",
+          "tests/twomass_cli/test_outputs.py", "tests/twomass_cli/test_refused_up_front.py",
+          "tests/twomass_common/test_loading.py", "tests/twomass_common/test_bad_files.py")
 
 
 def _rank(item: pytest.Item) -> int:
-    """Where ``item`` starts: its place in SLOW_FIRST, or after all of them."""
-    return next((i for i, p in enumerate(SLOW_FIRST) if item.nodeid.startswith(p)),
-                len(SLOW_FIRST))
+    """Where ``item`` starts: the README first, the modules without graphs next, then
+    SLOW_FIRST in its order, then the other graph modules."""
+    node = item.nodeid
+    if node.startswith(README_RUN):
+        return 0
+    if not node.startswith(GRAPHS):
+        return 1
+    return 2 + next((i for i, p in enumerate(SLOW_FIRST) if node.startswith(p)),
+                    len(SLOW_FIRST))
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Slowest first (pytest-xdist hands out the modules in this order)."""
+    """In the order of _rank (pytest-xdist hands out the modules in this order)."""
     items.sort(key=_rank)  # stable: the rest keeps its order
 
 
