@@ -5,12 +5,10 @@ from __future__ import annotations
 import json
 import os
 import socket
-import struct
 import subprocess
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -22,10 +20,8 @@ from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 
 pytest.importorskip("websockets")
-from websockets.exceptions import ConnectionClosed
-from websockets.sync.client import ClientConnection, connect
+from tests.integration.wsclient import connected, free_port
 
-SUBPROTOCOL = "foxglove.sdk.v1"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 # Paced at wall-clock speed so that the run outlasts a client that joins late.
 RUN = """\
@@ -34,7 +30,6 @@ duration: 2.0
 w_ref: {interp: step, points: [[0.0, 0.0], [0.05, 0.3]]}
 mL: {interp: step, points: [[0.0, 0.0], [1.0, 0.2]]}
 """
-_MESSAGE_DATA = struct.Struct("<BIQ")  # opcode 1, subscription id, log time (ns)
 
 
 @pytest.fixture
@@ -44,101 +39,6 @@ def view_env() -> Iterator[dict[str, str]]:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("ROS_DOMAIN_ID", str(next_domain_id()))
     yield env
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@contextmanager
-def _connect(port: int, proc: subprocess.Popen[str], timeout: float = 60.0
-             ) -> Iterator[ClientConnection]:
-    """Connect as Foxglove does, retrying until the server listens (or its process ended)."""
-    end = time.monotonic() + timeout
-    while True:
-        try:
-            ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL],  # type: ignore[list-item]
-                         open_timeout=5, max_size=None)
-        except (OSError, TimeoutError):
-            if proc.poll() is not None or time.monotonic() > end:
-                out, err = proc.communicate()
-                raise AssertionError(f"no Foxglove server on port {port}:\n{out}\n{err}") \
-                    from None
-            time.sleep(0.2)
-            continue
-        with ws:
-            assert ws.subprotocol == SUBPROTOCOL
-            yield ws
-        return
-
-
-class Client:
-    """A Foxglove WebSocket client: channels from ``advertise``, message frames per topic."""
-
-    def __init__(self, ws: ClientConnection) -> None:
-        """Read the server's first messages on ``ws`` (server info)."""
-        self.ws = ws
-        self.channels: dict[str, dict[str, Any]] = {}
-        self.server_infos = 0
-        self.subs: dict[int, str] = {}
-        self.frames: dict[str, list[tuple[int, bytes]]] = {}
-
-    def _handle(self, msg: str | bytes) -> None:
-        if isinstance(msg, bytes):
-            op, sub, log_time = _MESSAGE_DATA.unpack_from(msg)
-            if op == 1 and sub in self.subs:
-                self.frames[self.subs[sub]].append((log_time, msg[_MESSAGE_DATA.size:]))
-            return
-        m = json.loads(msg)
-        if m["op"] == "advertise":
-            for ch in m["channels"]:
-                self.channels[ch["topic"]] = ch
-        elif m["op"] == "serverInfo":
-            self.server_infos += 1
-
-    def wait_for(self, names: list[str], timeout: float) -> None:
-        """Read until every topic in ``names`` is advertised."""
-        end = time.monotonic() + timeout
-        while not all(n in self.channels for n in names):
-            left = end - time.monotonic()
-            assert left > 0, f"advertised only {sorted(self.channels)}, expected {names}"
-            try:
-                self._handle(self.ws.recv(timeout=left))
-            except TimeoutError:
-                continue
-
-    def subscribe(self, names: list[str]) -> None:
-        """Subscribe to the channels of ``names``, one subscription id each."""
-        subs = []
-        for i, name in enumerate(names, start=len(self.subs) + 1):
-            self.subs[i] = name
-            self.frames[name] = []
-            subs.append({"id": i, "channelId": self.channels[name]["id"]})
-        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
-
-    def read_until_closed(self, timeout: float) -> None:
-        """Read every message until the server closes the connection."""
-        end = time.monotonic() + timeout
-        try:
-            while time.monotonic() < end:
-                try:
-                    self._handle(self.ws.recv(timeout=1.0))
-                except TimeoutError:
-                    continue
-        except ConnectionClosed:
-            return
-        raise AssertionError(f"the server did not close within {timeout:g} s")
-
-    def read_for(self, seconds: float) -> None:
-        """Read every message for ``seconds``."""
-        end = time.monotonic() + seconds
-        while (left := end - time.monotonic()) > 0:
-            try:
-                self._handle(self.ws.recv(timeout=left))
-            except TimeoutError:
-                break
 
 
 def _typestore_from(channel: dict[str, Any]) -> Any:
@@ -167,7 +67,7 @@ def test_launch_view_forwards_the_bags_messages(view_env: dict[str, str],
     """A client of ``twomass launch --view`` gets /twomass/state and /twomass/command with
     their full ros2msg schemas; every message it receives, decoded from the advertised
     schema alone, equals the bag's message with the same stamp, byte for byte."""
-    scenario, bag, port = tmp_path / "run.yaml", tmp_path / "run.bag", _free_port()
+    scenario, bag, port = tmp_path / "run.yaml", tmp_path / "run.bag", free_port()
     scenario.write_text(RUN)
     proc = subprocess.Popen(
         [str(BIN / "twomass"), "launch", "--scenario", str(scenario), "--plant", "rig",
@@ -176,9 +76,9 @@ def test_launch_view_forwards_the_bags_messages(view_env: dict[str, str],
         stderr=subprocess.PIPE, text=True)
     wanted = [topics.STATE, topics.COMMAND]
     try:
-        with _connect(port, proc) as ws:
-            client = Client(ws)
-            client.wait_for(wanted, timeout=120)
+        with connected(port, proc) as client:
+            client.until(lambda: all(n in client.channels for n in wanted), 120,
+                         f"advertised {wanted}")
             client.subscribe(wanted)
             client.read_until_closed(timeout=240)
         out, err = proc.communicate(timeout=60)
@@ -281,18 +181,17 @@ def test_view_advertises_a_topic_that_appears_later(view_env: dict[str, str],
     for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID"):
         monkeypatch.setenv(k, view_env[k])  # the test's publisher on the viewer's domain
     late = topics.estimate_topic("late_observer")
-    port = _free_port()
+    port = free_port()
     proc = subprocess.Popen([str(BIN / "twomass"), "view", "--port", str(port)],
                             env=view_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     pub = _LatePublisher(late)
     try:
-        with _connect(port, proc) as ws:
-            client = Client(ws)
+        with connected(port, proc) as client:
             client.read_for(1.0)
             assert late not in client.channels
             pub.start()
-            client.wait_for([late], timeout=60)
+            client.until(lambda: late in client.channels, 60, f"advertised {late}")
             client.subscribe([late])
             end = time.monotonic() + 60
             while len(client.frames[late]) < 20 and time.monotonic() < end:

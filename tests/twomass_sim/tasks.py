@@ -35,3 +35,20 @@ def pid(x: int) -> int:
     """The id of the process that ran the task."""
     time.sleep(0.2)
     return os.getpid()
+
+
+def sleep_then(seconds: float, x: int) -> tuple[int, float]:
+    """x after ``seconds``, with the monotonic time it ended (one clock for the machine)."""
+    time.sleep(seconds)
+    return x, time.monotonic()
+
+
+def plus(a: tuple[int, float] | int, y: int) -> tuple[int, float]:
+    """The value of ``a`` (a sleep_then result, or a number) plus y, with the time it ran."""
+    x = a[0] if isinstance(a, tuple) else a
+    return x + y, time.monotonic()
+
+
+def environ(name: str) -> str | None:
+    """The worker's environment variable ``name``."""
+    return os.environ.get(name)

@@ -12,7 +12,7 @@ import pytest
 
 from tests.twomass_sim import tasks
 from twomass_common.errors import ConfigError
-from twomass_sim.cluster import SCHEDULER_ENV, Engine, Task, TaskError, TaskFailed
+from twomass_sim.cluster import SCHEDULER_ENV, After, Engine, Task, TaskError, TaskFailed
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -56,6 +56,16 @@ def test_in_process_failure_names_the_task() -> None:
         Engine().run([Task("b", tasks.broken, (1,))], "t")
 
 
+def test_after_hands_a_result_on_in_process() -> None:
+    """After(j) is task j's result; a reference to a later task is refused up front."""
+    got = Engine().run([Task("a", tasks.plus, (3, 0)), Task("b", tasks.plus, (After(0), 1))],
+                       "after")
+    assert [g[0] for g in got] == [3, 4]
+    with pytest.raises(ValueError, match="task a: After"):
+        Engine().run([Task("a", tasks.plus, (After(1), 0)), Task("b", tasks.plus, (1, 1))],
+                     "x")
+
+
 def _alive(pids: set[int]) -> set[int]:
     out = set()
     for p in pids:
@@ -72,10 +82,19 @@ def test_local_cluster_results_failure_and_interrupt(tmp_path: Path) -> None:
     """Two local workers: results in order from both; a bad input fails at once; an
     interrupt cancels the tasks and leaves no worker process behind."""
     with Engine(workers=2) as eng:
+        eng.start()  # in the background; run waits for it
         got = eng.run([Task(f"t{i}", tasks.square, (i,)) for i in range(8)], "sq")
         assert got == [i * i for i in range(8)]
         pids = set(eng.run([Task(f"p{i}", tasks.pid, (i,)) for i in range(6)], "pid"))
         assert len(pids) == 2 and os.getpid() not in pids
+        # A task after another starts once that one is done, while a slow one still runs.
+        (slow, t_slow), (quick, _), (after, t_after) = eng.run(
+            [Task("slow", tasks.sleep_then, (2.0, 1)), Task("quick", tasks.sleep_then, (0.1, 2)),
+             Task("after quick", tasks.plus, (After(1), 10))], "after")
+        assert (slow, quick, after) == (1, 2, 12) and t_after < t_slow
+        # glibc's dynamic mmap threshold stays on in the workers (docs/scale-out.md).
+        assert eng.run([Task("env", tasks.environ, ("MALLOC_TRIM_THRESHOLD_",))], "env") \
+            == [None]
         with pytest.raises(TaskFailed, match=r"^task plant 3: x = -1"):
             eng.run([Task(f"plant {i}", tasks.bad_input, (-1 if i == 3 else i, str(tmp_path)))
                      for i in range(40)], "bad")
