@@ -42,8 +42,10 @@ LIVENESS_WAIT = 2.0  # s for a node seen in discovery to answer before it counts
 # A fresh process learns the graph over several discovery rounds: a node can be seen
 # before its services are. A listing waits until the graph it sees stays the same this
 # long (at most DISCOVERY_MAX), so it does not miss a node that has been up for a while.
-DISCOVERY_QUIET = 0.3  # s
-DISCOVERY_MAX = 3.0  # s
+# (0.3 s of quiet missed a started estimator on a machine at load 6: the other
+# participants' answers to a new one come spread over a second there.)
+DISCOVERY_QUIET = 1.0  # s
+DISCOVERY_MAX = 5.0  # s
 STARTUP_NICE = 10  # niceness of a started node until its first estimate
 
 
