@@ -11,6 +11,7 @@ import numpy as np
 from tests.conftest import BIN, run_cli
 from twomass_bags.bagio import read_run
 from twomass_common import topics
+from twomass_nodes.locks import domain_held
 
 SCENARIO = """\
 name: short
@@ -27,15 +28,20 @@ def _scenario(tmp_path: Path, duration: float) -> Path:
 
 def test_second_launch_on_a_busy_domain_is_refused_and_the_first_run_is_intact(
         ros_env: dict[str, str], tmp_path: Path) -> None:
-    """Launch B 0.3 s after A on A's domain: B names the domain and exits 2 without
-    starting a node; A completes, one state message per sample in its bag."""
+    """Launch B once A holds its domain (A's first moment: its lock, before any node is
+    up) on A's domain: B names the domain and exits 2 without starting a node; A
+    completes, one state message per sample in its bag."""
     bag_a, bag_b = tmp_path / "a.bag", tmp_path / "b.bag"
     a = subprocess.Popen(
         [str(BIN / "twomass"), "launch", "--scenario", str(_scenario(tmp_path, 2.0)),
          "--plant", "ideal", "--feedback", "none", "--rate", "1", "--record", str(bag_a)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ros_env)
     try:
-        time.sleep(0.3)
+        # A's interpreter and imports take 0.3 s idle and seconds on a busy machine.
+        end = time.monotonic() + 60
+        while not domain_held(ros_env["ROS_DOMAIN_ID"]) and a.poll() is None \
+                and time.monotonic() < end:
+            time.sleep(0.02)
         b = run_cli("launch", "--scenario", str(_scenario(tmp_path, 1.0)), "--record",
                     str(bag_b), env=ros_env, timeout=120)
         out_a, err_a = a.communicate(timeout=120)

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from twomass_common.errors import ConfigError
 
-__all__ = ["busy_domain", "domain_held", "domain_lock", "estimator_ended", "estimator_lock"]
+__all__ = ["busy_domain", "domain_held", "domain_lock", "estimator_ended", "estimator_lock",
+           "started_estimators"]
 
 LOCK_DIR = Path("/tmp")
 _held: set[str] = set()
@@ -133,3 +134,23 @@ def estimator_ended(dom: str, name: str, timeout: float) -> bool:
             return True
     finally:
         os.close(fd)
+
+
+def started_estimators(dom: str) -> list[str]:
+    """The estimators that `twomass estimator start` runs on this machine on domain
+    ``dom`` now (their processes hold their locks)."""
+    if not dom.isdigit():
+        return []
+    prefix = f"twomass-domain-{dom}-estimator-"
+    out = []
+    for path in sorted(LOCK_DIR.glob(f"{prefix}*.lock")):
+        fd = _open(path.name, create=False)
+        if fd is None:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            out.append(path.name[len(prefix):-len(".lock")])
+        finally:
+            os.close(fd)
+    return out

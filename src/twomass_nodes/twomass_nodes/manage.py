@@ -42,9 +42,8 @@ LIVENESS_WAIT = 2.0  # s for a node seen in discovery to answer before it counts
 # A fresh process learns the graph over several discovery rounds: a node can be seen
 # before its services are. A listing waits until the graph it sees stays the same this
 # long (at most DISCOVERY_MAX), so it does not miss a node that has been up for a while.
-# (0.3 s of quiet missed a started estimator on a machine at load 6: the other
-# participants' answers to a new one come spread over a second there.)
-DISCOVERY_QUIET = 1.0  # s
+# Estimators it knows of are waited for by name first (_await_expected).
+DISCOVERY_QUIET = 0.5  # s
 DISCOVERY_MAX = 5.0  # s
 STARTUP_NICE = 10  # niceness of a started node until its first estimate
 
@@ -178,9 +177,26 @@ def answers(node: Node, ex: Executor, fqn: str, timeout: float = LIVENESS_WAIT) 
     return True
 
 
+def _await_expected(node: Node, ex: Executor) -> None:
+    """Spin until discovery shows the estimators this machine knows of: the graph's own
+    (its run_info) and those `twomass estimator start` runs here (their locks). A fresh
+    process meets the other participants over several announcement rounds, up to 2.5 s
+    apart on an idle machine, so no quiet spell alone says that it has met them all."""
+    from twomass_nodes import locks
+
+    try:
+        graph = [str(e) for e in run_info(node, ex, timeout=2.0).get("estimators", [])]
+    except (ConfigError, ValueError):
+        graph = []
+    dom = os.environ.get("ROS_DOMAIN_ID", "0")
+    wanted = {"/" + node_name_of(e) for e in (*graph, *locks.started_estimators(dom))}
+    spin_until(ex, lambda: wanted <= set(_managed_nodes(node)), DISCOVERY_MAX)
+
+
 def describe_all(node: Node, ex: Executor) -> list[EstimatorInfo]:
     """Every estimator of the running graph, and any other publisher of an estimate."""
     ctrl = controller_fqn(node, ex)
+    _await_expected(node, ex)
     settle_discovery(node, ex)
     feedback = str(get_parameters(node, ex, ctrl, ["feedback"])["feedback"])
     out: list[EstimatorInfo] = []
