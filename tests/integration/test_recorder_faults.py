@@ -155,7 +155,8 @@ def test_a_stopped_recorder_is_waited_for_in_lockstep(launch_graph: Any,
     g: GraphProcess = launch_graph("--scenario", "closed_loop", "--plant", "rig",
                                    "--feedback", "true", "--record", str(bag))
     rec = g.pid_of("/recorder")
-    time.sleep(0.5)  # connected: the run began
+    g.wait_connected()
+    time.sleep(0.5)  # into the run
     os.kill(rec, signal.SIGSTOP)
     time.sleep(2.5)
     os.kill(rec, signal.SIGCONT)
@@ -175,6 +176,7 @@ def test_samples_a_stopped_recorder_missed_in_real_time_are_counted(
     g: GraphProcess = launch_graph("--scenario", "closed_loop", "--plant", "clean",
                                    "--mode", "realtime", "--record", str(bag))
     rec = g.pid_of("/recorder")
+    g.wait_connected()  # stopped before the run starts, it would miss nothing
     time.sleep(0.5)
     os.kill(rec, signal.SIGSTOP)
     time.sleep(2.0)
