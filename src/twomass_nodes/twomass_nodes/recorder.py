@@ -58,7 +58,9 @@ _SKIPPED = ("/rosout", "/parameter_events", topics.RECORDED)
 # Measurements between two progress reports in lockstep: often enough for the plant's
 # window (RECORDER_WINDOW samples), rare enough to cost nothing.
 PROGRESS_EVERY = 50
-DRAIN_GRACE = 1.0  # s a stopped recording waits for samples counted as published
+# s a stopped recording waits for samples counted as published but still in flight
+# (1 s left 82 of them on the way, behind a busy suite); it waits only while some are owed.
+DRAIN_GRACE = 3.0
 _DEPTH = 1000  # messages a subscription may queue while the bag flushes
 # Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
 _STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
