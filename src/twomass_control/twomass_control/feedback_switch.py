@@ -48,8 +48,8 @@ LOCKSTEP_TIMEOUT = 2.0  # s of wall-clock time
 REALTIME_TIMEOUT_SAMPLES = 250
 # s of wall-clock time at least that a source being switched to has to deliver:
 # subscribing takes a discovery round, which a loaded machine can stretch beyond a
-# timeout that suits a source already flowing.
-SWITCH_WAIT = 2.0
+# timeout that suits a source already flowing (2 s ran out behind a busy suite).
+SWITCH_WAIT = 5.0
 ASKED = "asked for"  # the reason of a switch somebody asked for
 
 

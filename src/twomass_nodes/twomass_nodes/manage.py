@@ -45,6 +45,9 @@ LIVENESS_WAIT = 2.0  # s for a node seen in discovery to answer before it counts
 # Estimators it knows of are waited for by name first (_await_expected).
 DISCOVERY_QUIET = 0.5  # s
 DISCOVERY_MAX = 5.0  # s
+# s a listing waits for an estimator it knows runs: better late than a list without it
+# (5 s ran out behind a busy suite).
+EXPECTED_WAIT = 15.0
 STARTUP_NICE = 10  # niceness of a started node until its first estimate
 
 
@@ -190,7 +193,7 @@ def _await_expected(node: Node, ex: Executor) -> None:
         graph = []
     dom = os.environ.get("ROS_DOMAIN_ID", "0")
     wanted = {"/" + node_name_of(e) for e in (*graph, *locks.started_estimators(dom))}
-    spin_until(ex, lambda: wanted <= set(_managed_nodes(node)), DISCOVERY_MAX)
+    spin_until(ex, lambda: wanted <= set(_managed_nodes(node)), EXPECTED_WAIT)
 
 
 def describe_all(node: Node, ex: Executor) -> list[EstimatorInfo]:
