@@ -69,8 +69,9 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests bench tools
 	$(BIN)/mypy src
 
-# The suite on two workers, one per core (three graphs at once starved the real-time
-# tests under load); how the tests are spread: tests/conftest.py.
+# The suite in two phases (tests/conftest.py): the README's run and the modules without
+# graphs on two workers, one per core; then the modules that start graphs one at a time
+# (two graphs at once made real-time waits and discovery rounds run out).
 WORKERS ?= -n 2 --dist loadfile
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
@@ -82,7 +83,8 @@ NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AV
 
 test: lint
 	@$(COMPILE_SRC)
-	$(BIN)/python -m pytest $(WORKERS)
+	TWOMASS_TEST_PHASE=parallel $(BIN)/python -m pytest $(WORKERS)
+	TWOMASS_TEST_PHASE=graphs $(BIN)/python -m pytest
 	$(NO_AVX512) $(PINNED) || [ $$? -eq 5 ]
 	$(NO_AVX2) $(PINNED) || [ $$? -eq 5 ]
 

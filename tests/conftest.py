@@ -65,9 +65,30 @@ def _rank(item: pytest.Item) -> int:
                     len(SLOW_FIRST))
 
 
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """In the order of _rank (pytest-xdist hands out the modules in this order)."""
+# `make test` runs the suite in two phases (docs/development.md): "parallel", the
+# README's run and the modules without graphs on two workers; "graphs", the modules that
+# start graphs one after the other, so that no two graphs share the two cores (beside
+# each other, their real-time waits and discovery rounds ran out in about one run in
+# two). Unset: everything.
+PHASE_ENV = "TWOMASS_TEST_PHASE"
+
+
+def _starts_graphs(item: pytest.Item) -> bool:
+    return item.nodeid.startswith(GRAPHS)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """In the order of _rank (pytest-xdist hands out the modules in this order); only
+    the phase's tests where TWOMASS_TEST_PHASE names one."""
     items.sort(key=_rank)  # stable: the rest keeps its order
+    phase = os.environ.get(PHASE_ENV, "")
+    if phase not in ("", "parallel", "graphs"):
+        raise pytest.UsageError(f"{PHASE_ENV}={phase!r}: expected parallel or graphs")
+    if phase:
+        keep = [i for i in items if _starts_graphs(i) == (phase == "graphs")]
+        gone = [i for i in items if _starts_graphs(i) != (phase == "graphs")]
+        config.hook.pytest_deselected(items=gone)
+        items[:] = keep
 
 
 @pytest.fixture
