@@ -68,8 +68,8 @@ def _rank(item: pytest.Item) -> int:
 # `make test` runs the suite in two phases (docs/development.md): "parallel", the
 # README's run and the modules without graphs on two workers; "graphs", the modules that
 # start graphs one after the other, so that no two graphs share the two cores (beside
-# each other, their real-time waits and discovery rounds ran out in about one run in
-# two). Unset: everything.
+# each other, their real-time waits and discovery rounds ran out: one to three tests
+# failed in each of five full runs this way). Unset: everything.
 PHASE_ENV = "TWOMASS_TEST_PHASE"
 
 

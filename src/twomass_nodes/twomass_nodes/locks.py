@@ -91,6 +91,10 @@ def domain_held(dom: str) -> bool | None:
     return False
 
 
+def _estimator_lock_file(dom: str, name: str) -> str:
+    return f"twomass-domain-{dom}-estimator-{name}.lock"
+
+
 def estimator_lock(dom: str, name: str) -> int | None:
     """Hold this machine's lock of estimator ``name`` on domain ``dom``; its descriptor.
 
@@ -98,7 +102,7 @@ def estimator_lock(dom: str, name: str) -> int | None:
     its own copy: the lock then lives exactly as long as that process. None where no lock
     file can be made (discovery alone decides). Raises ConfigError when it is held.
     """
-    fd = _open(f"twomass-domain-{dom}-estimator-{name}.lock") if dom.isdigit() else None
+    fd = _open(_estimator_lock_file(dom, name)) if dom.isdigit() else None
     if fd is None:
         return None
     try:
@@ -116,8 +120,7 @@ def estimator_ended(dom: str, name: str, timeout: float) -> bool:
     """Wait until no process on this machine holds the lock of estimator ``name``: the
     process that `twomass estimator start` made has ended. True at once for an estimator
     no start made (a graph's own); False if it still runs after ``timeout`` s."""
-    fd = _open(f"twomass-domain-{dom}-estimator-{name}.lock", create=False) \
-        if dom.isdigit() else None
+    fd = _open(_estimator_lock_file(dom, name), create=False) if dom.isdigit() else None
     if fd is None:
         return True
     try:
@@ -141,16 +144,16 @@ def started_estimators(dom: str) -> list[str]:
     ``dom`` now (their processes hold their locks)."""
     if not dom.isdigit():
         return []
-    prefix = f"twomass-domain-{dom}-estimator-"
+    prefix, suffix = _estimator_lock_file(dom, "*").split("*")
     out = []
-    for path in sorted(LOCK_DIR.glob(f"{prefix}*.lock")):
+    for path in sorted(LOCK_DIR.glob(prefix + "*" + suffix)):
         fd = _open(path.name, create=False)
         if fd is None:
             continue
         try:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            out.append(path.name[len(prefix):-len(".lock")])
+            out.append(path.name[len(prefix):-len(suffix)])
         finally:
             os.close(fd)
     return out

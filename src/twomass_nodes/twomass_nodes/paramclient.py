@@ -36,11 +36,6 @@ _CLIENTS: weakref.WeakKeyDictionary[Node, dict[str, AsyncParameterClient]] = \
 
 def parameter_client(node: Node, target: str, timeout: float) -> AsyncParameterClient:
     """A parameter client of ``target`` whose services are up (a ConfigError if none)."""
-    return _client(node, target, timeout)
-
-
-def _client(node: Node, target: str, timeout: float) -> AsyncParameterClient:
-    """A parameter client of ``target`` whose services are up."""
     clients = _CLIENTS.setdefault(node, {})
     client = clients.get(target)
     if client is None:
@@ -55,7 +50,7 @@ def _client(node: Node, target: str, timeout: float) -> AsyncParameterClient:
 def list_parameters(node: Node, executor: Executor, target: str,
                     timeout: float = 5.0) -> list[str]:
     """Names of every parameter of node ``target``."""
-    client = _client(node, target, timeout)
+    client = parameter_client(node, target, timeout)
     res = wait_for(executor, client.list_parameters([], 0), timeout, f"{target} list")
     return sorted(res.result.names)
 
@@ -64,7 +59,7 @@ def get_parameters(node: Node, executor: Executor, target: str, names: list[str]
                    timeout: float = 5.0, *,
                    client: AsyncParameterClient | None = None) -> dict[str, Any]:
     """Values of ``names`` on node ``target``; an undeclared name is a ConfigError."""
-    client = client or _client(node, target, timeout)
+    client = client or parameter_client(node, target, timeout)
     res = wait_for(executor, client.get_parameters(names), timeout, f"{target} get")
     if len(res.values) != len(names):
         # rclpy answers with no values at all when one of the names is not declared.
@@ -108,7 +103,7 @@ def parse_value(text: str, like: Any) -> Any:
 def set_parameter(node: Node, executor: Executor, target: str, name: str, text: str,
                   timeout: float = 5.0) -> Any:
     """Set ``name`` on ``target`` from its text form; a refusal is a ConfigError with why."""
-    client = _client(node, target, timeout)
+    client = parameter_client(node, target, timeout)
     current = get_parameters(node, executor, target, [name], timeout, client=client)[name]
     value = parse_value(text, current)
     try:

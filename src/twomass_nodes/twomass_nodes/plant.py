@@ -78,7 +78,7 @@ class PlantNode(SampleNode):
         self.timeout: float = declare_value(
             self, "timeout", 10.0, "lockstep: end with an error when the command of a "
             "sample has not arrived within this time", unit="s", lo=0.001)
-        self.command_timeout: int = declare_value(
+        command_timeout: int = declare_value(
             self, "command_timeout", 10, "real-time command watchdog: after this many plant "
             "periods without a fresh torque command, ramp the torque reference to zero "
             f"over {RAMP_SAMPLES} samples until commands return (0: off)", unit="samples",
@@ -126,7 +126,7 @@ class PlantNode(SampleNode):
         # The command watchdog (real time): arrivals counted in the callback, judged per step.
         self._arrivals = 0
         self._judged = 0
-        self.watchdog = CommandWatchdog(self.command_timeout)
+        self.watchdog = CommandWatchdog(command_timeout)  # it holds the timeout from now on
         # Real time only: in lockstep the plant waits for its command instead.
         self._events = EventPublisher(self, self._diag) if self.realtime else None
 
@@ -138,7 +138,6 @@ class PlantNode(SampleNode):
                 self._start = True
             elif prm.name == "command_timeout" and isinstance(prm.value, int) \
                     and prm.value >= 0:
-                self.command_timeout = prm.value
                 self.watchdog.set_timeout(prm.value)
             elif prm.name == "rate" and isinstance(prm.value, (int, float)) \
                     and math.isfinite(prm.value) and prm.value >= 0:
