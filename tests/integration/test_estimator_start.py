@@ -10,15 +10,7 @@ from typing import Any
 
 from tests.conftest import BIN, run_cli
 from twomass_testing import GraphProcess
-
-
-def _alive(pid: int) -> bool:
-    """Whether process ``pid`` still runs (a zombie counts as ended)."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
+from twomass_testing.processes import process_alive
 
 
 def _started_pid(stdout: str) -> int:
@@ -45,12 +37,12 @@ def test_two_starts_of_one_name_at_once_start_one(launch_graph: Any) -> None:
     assert len(lines) == 1 and "runs already" in lines[0], refused
     pid = _started_pid(next(out for p, (out, _) in zip(procs, outs, strict=True)
                             if p.returncode == 0))
-    assert _alive(pid)
+    assert process_alive(pid)
     assert g.stop() == 0, g.output
     deadline = time.monotonic() + 10.0
-    while _alive(pid) and time.monotonic() < deadline:
+    while process_alive(pid) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not _alive(pid), "the started estimator outlived its run by 10 s"
+    assert not process_alive(pid), "the started estimator outlived its run by 10 s"
 
 
 def test_a_started_estimator_ends_with_a_killed_launcher(launch_graph: Any) -> None:
@@ -65,9 +57,9 @@ def test_a_started_estimator_ends_with_a_killed_launcher(launch_graph: Any) -> N
     pid = _started_pid(res.stdout)
     g.kill()
     deadline = time.monotonic() + 10.0
-    while _alive(pid) and time.monotonic() < deadline:
+    while process_alive(pid) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not _alive(pid), "the started estimator outlived its killed launcher by 10 s"
+    assert not process_alive(pid), "the started estimator outlived its killed launcher by 10 s"
     launch_graph("--scenario", "step", "--plant", "clean", "--mode", "realtime",
                  "--keep-running")
     res = run_cli("estimator", "start", "luenberger", "--timeout", "120", env=env,

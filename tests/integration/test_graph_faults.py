@@ -12,6 +12,7 @@ from pathlib import Path
 from tests.conftest import BIN, next_domain_id, run_cli
 from twomass_bags.bagio import read_run
 from twomass_common import topics
+from twomass_testing.processes import process_alive
 
 SHORT = """\
 name: short
@@ -26,16 +27,6 @@ def _scenario(tmp_path: Path, duration: float) -> Path:
     return p
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    # A zombie is gone for our purposes: it only waits for its parent to reap it.
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except OSError:
-        return False
 
 
 def test_killed_node_is_named_the_rest_stopped_the_bag_readable(
@@ -65,7 +56,7 @@ def test_killed_node_is_named_the_rest_stopped_the_bag_readable(
             proc.wait()
     assert proc.returncode == 1, err
     assert "node /controller died (killed by SIGKILL)" in err
-    assert not [n for n, pid in pids.items() if _alive(pid)]
+    assert not [n for n, pid in pids.items() if process_alive(pid)]
     run = read_run(bag)
     n = run.counts[topics.STATE]
     assert 0 < n < 20000

@@ -10,12 +10,21 @@ import threading
 import time
 from pathlib import Path
 
-__all__ = ["GraphProcess", "NodeProcess", "bin_dir"]
+__all__ = ["GraphProcess", "NodeProcess", "bin_dir", "process_alive"]
 
 
 def bin_dir() -> Path:
     """Where the twomass executables are: beside this interpreter."""
     return Path(sys.executable).parent
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` still runs (a zombie counts as ended)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
 
 
 class _Process:
@@ -100,6 +109,26 @@ class GraphProcess(_Process):
             if f"started {node} (" in line:
                 return int(line.rsplit("pid ", 1)[1].split(")")[0])
         raise AssertionError(f"no pid printed for {node}:\n{self.output}")
+
+    def node_pids(self) -> list[int]:
+        """The pids of every node process the launcher printed it started."""
+        return [int(line.rsplit("pid ", 1)[1].split(")")[0]) for line in self.lines
+                if line.lstrip().startswith("started ") and "pid " in line]
+
+    def kill(self, timeout: float = 20.0) -> None:
+        """SIGKILL the launcher, then wait until its nodes ended too.
+
+        The nodes run in sessions of their own and get SIGTERM when the launcher dies;
+        until they have shut down they are still a graph on the domain, and a run
+        launched at once would be refused as a second one.
+        """
+        pids = self.node_pids()
+        super().kill()
+        end = time.monotonic() + timeout
+        while any(process_alive(p) for p in pids) and time.monotonic() < end:
+            time.sleep(0.05)
+        left = [p for p in pids if process_alive(p)]
+        assert not left, f"node processes {left} outlived their killed launcher by {timeout:g} s"
 
     def wait_connected(self, timeout: float = 120.0) -> None:
         """Wait until the whole graph is connected and the run began."""
