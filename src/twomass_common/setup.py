@@ -11,7 +11,7 @@ setup(
     version="0.2.0",
     description=("Shared contract of the rig: errors, typed configs, scenarios, topic names"),
     packages=find_packages(include=["twomass_common", "twomass_common.*"]),
-    package_data={"": ["*.json", "*.yaml", "*.c", "py.typed"]},
+    package_data={"": ["*.json", "*.yaml", "*.c", "*.xml", "py.typed"]},
     install_requires=[
         "numpy",
         "PyYAML",

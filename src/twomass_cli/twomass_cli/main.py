@@ -12,6 +12,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from twomass_common.dds import use_twomass_profiles
 from twomass_common.errors import TwomassError
 
 __all__ = ["main"]
@@ -69,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one subcommand; bad input is one line on stderr and exit code 2."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    use_twomass_profiles()
     _readable_output()
     parser = build_parser()
     args = parser.parse_args(argv)

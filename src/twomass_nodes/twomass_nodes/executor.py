@@ -25,6 +25,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from twomass_common.dds import use_twomass_profiles
 from twomass_common.errors import TwomassError
 from twomass_nodes.params import refuse_undeclared_overrides
 
@@ -125,6 +126,7 @@ def run_node(factory: Callable[[], SpinningNode], *, prog: str,
 
 def init_or_refuse(argv: Sequence[str] | None, prog: str = "twomass") -> bool:
     """``rclpy.init`` from the command line; False (one line said why) for bad --ros-args."""
+    use_twomass_profiles()
     try:
         with stderr_replayed_on_success():
             rclpy.init(args=list(argv) if argv is not None else sys.argv)
@@ -152,6 +154,7 @@ def run_nodes(factories: Sequence[Callable[[], SpinningNode]],
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    use_twomass_profiles()
     try:
         try:
             with stderr_replayed_on_success():

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from twomass_common.dds import PROFILES, PROFILES_ENV
 from twomass_testing.processes import GraphProcess, NodeProcess
 from twomass_testing.streams import RosClient
 
@@ -45,9 +46,11 @@ def next_domain_id() -> int:
 
 @pytest.fixture
 def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
-    """An isolated DDS domain: loopback only, a domain id of this test's own (in os.environ)."""
+    """An isolated DDS domain: loopback only, a domain id of this test's own (in os.environ),
+    and the Fast DDS settings the twomass processes use."""
     dom = next_domain_id()
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv(PROFILES_ENV, os.environ.get(PROFILES_ENV) or str(PROFILES))
     monkeypatch.setenv("ROS_DOMAIN_ID", str(dom))
     return dom
 

@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from twomass_common.dds import use_twomass_profiles
 from twomass_nodes.executor import make_executor
 from twomass_nodes.wire import JointStateReader
 
@@ -69,6 +70,7 @@ class RosClient:
 
     def __init__(self, domain_id: int) -> None:
         """Initialise rclpy in a context of its own on ``domain_id``."""
+        use_twomass_profiles()
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(f"twomass_test_{id(self) % 100000}",
