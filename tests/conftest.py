@@ -28,10 +28,9 @@ REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
 
-# The README's examples run first (minutes, one after the other, with a real-time graph
-# among them); beside them the other worker takes the modules that start no graph, so
-# that the README's real-time block never shares the two cores with another real-time
-# graph (a started estimator starved behind two graphs fell 0.25 s behind and was left).
+# The README's examples run first among the graphs (two minutes, one after the other,
+# with a real-time graph among them that must keep its period: beside a worker busy
+# training networks, a started estimator stalled for 0.25 s and was left).
 README_RUN = "tests/test_readme.py"
 # Then the slowest modules of graphs (a minute or more on two cores), in this order, so
 # that no worker is left with one of them at the end.
@@ -46,27 +45,27 @@ SLOW_FIRST = (
     "tests/test_colcon.py",
     "tests/test_docker.py",
 )
-# Modules that start graphs (or a colcon build): after the README's run.
-GRAPHS = ("tests/integration/", "tests/test_colcon.py", "tests/test_docker.py", "examples/",
+# Modules that start graphs (or a colcon build).
+GRAPHS = (README_RUN, "tests/integration/", "tests/test_colcon.py", "tests/test_docker.py", "examples/",
           "tests/twomass_estimators/test_plugin.py", "tests/twomass_cli/test_experiment",
           "tests/twomass_cli/test_outputs.py", "tests/twomass_cli/test_refused_up_front.py",
           "tests/twomass_common/test_loading.py", "tests/twomass_common/test_bad_files.py")
 
 
 def _rank(item: pytest.Item) -> int:
-    """Where ``item`` starts: the README first, the modules without graphs next, then
+    """Where ``item`` starts: the modules without graphs first, then the README, then
     SLOW_FIRST in its order, then the other graph modules."""
     node = item.nodeid
-    if node.startswith(README_RUN):
-        return 0
     if not node.startswith(GRAPHS):
+        return 0
+    if node.startswith(README_RUN):
         return 1
     return 2 + next((i for i, p in enumerate(SLOW_FIRST) if node.startswith(p)),
                     len(SLOW_FIRST))
 
 
 # `make test` runs the suite in two phases (docs/development.md): "parallel", the
-# README's run and the modules without graphs on two workers; "graphs", the modules that
+# modules without graphs on two workers; "graphs", the modules that
 # start graphs one after the other, so that no two graphs share the two cores (beside
 # each other, their real-time waits and discovery rounds ran out: one to three tests
 # failed in each of five full runs this way). Unset: everything.
