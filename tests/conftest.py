@@ -46,7 +46,8 @@ SLOW_FIRST = (
     "tests/test_docker.py",
 )
 # Modules that start graphs (or a colcon build).
-GRAPHS = (README_RUN, "tests/integration/", "tests/test_colcon.py", "tests/test_docker.py", "examples/",
+GRAPHS = (README_RUN, "tests/integration/", "tests/test_colcon.py", "tests/test_docker.py",
+          "examples/",
           "tests/twomass_estimators/test_plugin.py", "tests/twomass_cli/test_experiment",
           "tests/twomass_cli/test_outputs.py", "tests/twomass_cli/test_refused_up_front.py",
           "tests/twomass_common/test_loading.py", "tests/twomass_common/test_bad_files.py")
