@@ -10,7 +10,7 @@ from typing import Any
 
 __all__ = ["register"]
 
-DISCOVERY = 1.0  # s of discovery before looking at the graph
+DISCOVERY = 0.5  # s of discovery before looking at the graph (participants announce every 0.25 s)
 
 
 @contextmanager
