@@ -69,8 +69,8 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests bench tools
 	$(BIN)/mypy src
 
-# The suite in two phases (tests/conftest.py): the README's run and the modules without
-# graphs on two workers, one per core; then the modules that start graphs one at a time
+# The suite in two phases (tests/conftest.py): the modules without graphs on two workers,
+# one per core; then the README's run and the modules that start graphs, one at a time
 # (two graphs at once made real-time waits and discovery rounds run out).
 WORKERS ?= -n 2 --dist loadfile
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
