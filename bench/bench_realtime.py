@@ -8,6 +8,10 @@ report (periods, missed deadlines and their share, |period - Ts| p50/p99/max).
 
     .venv/bin/python bench/bench_realtime.py [--scenario closed_loop] [--priority 80]
 
+Under each table, what the loop did (from the bag): periods measured, commands, watchdog
+trips and the largest torque command; a lockstep run of the scenario commands at most
+about 1 p.u.
+
 Variants: ``plain`` (normal scheduling, automatic collector), ``idle gc`` (collections
 only in idle time between periods, the default of real-time runs), ``priority + pinning``
 (SCHED_FIFO priority and the automatic CPU plan: plant and reference on CPU 0,
@@ -21,6 +25,8 @@ import argparse
 import os
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from twomass_bringup.launcher import run_graph
 from twomass_estimators import registry
@@ -37,6 +43,23 @@ def _estimators() -> tuple[str, str]:
         if all(p in have for p in pair):
             return pair
     raise SystemExit(f"bench_realtime: needs two estimators, registered: {have}")
+
+
+def _loop(bag: Path, samples: int) -> str:
+    """What the loop did, read from its bag: the plant's periods measured, the commands
+    the controller answered them with, the watchdog's trips, and the largest torque
+    command (a starved loop rings and runs into the converter limit)."""
+    from twomass_bags.bagio import read_events, read_run
+    from twomass_common import topics
+
+    run = read_run(bag)
+    meas = run.topic(topics.MEASUREMENT).t_ns.size
+    cmd = run.topic(topics.COMMAND)
+    trips = sum(e.get("event") == "command_timeout" for e in read_events(bag))
+    me = float(np.abs(cmd["me_ref"]).max()) if cmd.t_ns.size else float("nan")
+    return (f"loop: {meas} of {samples} periods measured, {cmd.t_ns.size} commands "
+            f"({100 * cmd.t_ns.size / max(meas, 1):.1f} %), {trips} watchdog trips, "
+            f"max |me_ref| {me:.3f} p.u.")
 
 
 def _load() -> str:
@@ -85,6 +108,7 @@ def main() -> None:
             print(f"   {name:28s} {d['ticks']:>8s} {d['missed']:>7s} {share:7.2f}% "
                   f"{d['jitter_p50_us']:>8s} {d['jitter_p99_us']:>8s} "
                   f"{d['jitter_max_us']:>9s}{'' if ok else '  (over target)'}")
+        print(f"   {_loop(work / f'{tag}.bag', res.samples)}")
     print(f"\nbags in {work}")
 
 

@@ -34,3 +34,19 @@ def test_real_time_factor() -> None:
     """Simulated over wall-clock time; 0 before the run has a wall time."""
     assert LaunchResult(0, 1000, 0.5, samples_time=1.0).rtf == 2.0
     assert LaunchResult(1, 1000, 0.0, samples_time=1.0).rtf == 0.0
+
+
+def _result(missed: int, ticks: int, trips: int) -> LaunchResult:
+    return LaunchResult(0, 4000, 4.0, watchdog_trips=trips,
+                        diagnostics={"/plant": {"ticks": str(ticks), "missed": str(missed)}})
+
+
+def test_a_real_time_loop_that_did_not_keep_up_is_named() -> None:
+    """Over 1 % of the plant's periods missed, or any watchdog trip: one warning with
+    the figures; a run that kept its period, or one without diagnostics, says nothing."""
+    assert _result(30, 3970, 0).keep_up_warning() == ""
+    assert LaunchResult(0, 4000, 4.0).keep_up_warning() == ""
+    missed = _result(459, 3541, 0).keep_up_warning()
+    assert "/plant missed 459 of 4000 periods (11.5 %)" in missed
+    assert "tripped 0 times" in missed and "--realtime-priority" in missed
+    assert "tripped 3 times" in _result(0, 4000, 3).keep_up_warning()

@@ -77,6 +77,8 @@ JOIN_END_ACK = 1.0  # s a joining host waits for the coordinator to acknowledge 
 # s, at most, between the plant's exit and its end-of-run record reaching the launcher
 # (the plant waits for its subscribers' acknowledgements before it exits).
 RUN_END_WAIT = 0.5
+# Above this share of missed plant periods a real-time run is reported as not keeping up.
+KEEP_UP_SHARE = 0.01
 
 
 @dataclass
@@ -98,6 +100,23 @@ class LaunchResult:
         return self.samples_time / self.wall if self.wall > 0 else 0.0
 
     samples_time: float = 0.0  # s of simulated time
+    watchdog_trips: int = 0  # the plant's command watchdog over the run (real time)
+
+    def keep_up_warning(self, plant: str = "/plant") -> str:
+        """In words, where a real-time run's loop did not keep its period: the plant
+        missed more than KEEP_UP_SHARE of its periods, or its command watchdog tripped
+        (the controller's commands came too late). "" when it kept up, or in lockstep."""
+        d = self.diagnostics.get(plant)
+        missed = int(d.get("missed", 0)) if d else 0
+        periods = missed + (int(d.get("ticks", 0)) if d else 0)
+        share = missed / periods if periods else 0.0
+        if share <= KEEP_UP_SHARE and self.watchdog_trips == 0:
+            return ""
+        return (f"the loop did not keep its period: {plant} missed {missed} of {periods} "
+                f"periods ({share * 100:.1f} %) and its command watchdog tripped "
+                f"{self.watchdog_trips} times, so the figures of this run are not the "
+                "rig's: run fewer nodes, --graph fast, or --realtime-priority 80 --cpus "
+                "auto (docs/graph.md, real-time mode)")
 
 
 def _scenario_for_nodes(cfg: RunConfig, scenario: str, run_dir: Path) -> str:
@@ -364,6 +383,9 @@ class _Run:
         seen = time.perf_counter() - t_start
         ros = self.ros
         ros.spin_until(lambda: ros.run_end is not None, RUN_END_WAIT)
+        trips = (ros.run_end or {}).get("watchdog_trips")
+        if isinstance(trips, int) and not isinstance(trips, bool):
+            self.res.watchdog_trips = trips
         wall = (ros.run_end or {}).get("wall")
         if isinstance(wall, (int, float)) and not isinstance(wall, bool):
             return float(wall)

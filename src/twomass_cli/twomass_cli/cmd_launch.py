@@ -72,6 +72,8 @@ def _launch(args: argparse.Namespace) -> int:
               f"us, max {d.get('jitter_max_us', '?')} us")
     if res.code == 0:
         print(f"twomass launch: {res.message}")
+        if args.mode == "realtime" and (warning := res.keep_up_warning()):
+            print(f"twomass launch: warning: {warning}")
         if args.record:
             print(f"twomass launch: bag {args.record}")
     else:

@@ -185,7 +185,8 @@ class PlantNode(SampleNode):
             if self.k >= self.n and not self.keep_running:
                 wall = time.perf_counter() - self._t_wall0
                 self._run_end.publish(String(data=json.dumps(
-                    {"samples": self.n, "simulated": self.n * self.Ts, "wall": wall})))
+                    {"samples": self.n, "simulated": self.n * self.Ts, "wall": wall,
+                     "watchdog_trips": self.watchdog.trips})))
                 self.finish(0, f"run complete: {self.n} samples, {self.n * self.Ts:.3f} s "
                             f"simulated in {wall:.3f} s "
                             f"({self.n * self.Ts / max(wall, 1e-9):.2f}x real time)")
