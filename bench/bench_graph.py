@@ -42,8 +42,11 @@ nodes:
   reference: {executable: twomass-reference, parameters: {use_sim_time: false}}
   controller: {executable: twomass-controller, parameters: {use_sim_time: false}}
   estimator_{estimator}: {executable: twomass-estimator, parameters: {use_sim_time: false}}
-  recorder: {executable: twomass-recorder, parameters: {use_sim_time: false}}
+  recorder: {executable: twomass-recorder}
 """
+# The recorder stays on sim time: only there does it report how far it has written, which
+# a lockstep plant recording the run waits on (without it the plant stops the run after
+# 10 s, "the recorder wrote nothing").
 
 
 def _estimators() -> tuple[str, str]:
