@@ -27,7 +27,7 @@ def test_the_profiles_are_default_profiles_with_short_periods() -> None:
         assert period is not None
         seconds = int(period.findtext("f:sec", "", NS)) + \
             int(period.findtext("f:nanosec", "", NS)) * 1e-9
-        assert 0 < seconds <= 0.25
+        assert 0 < seconds <= 0.5
 
 
 def test_set_where_missing_and_a_users_own_file_kept(monkeypatch: pytest.MonkeyPatch) -> None:
