@@ -9,8 +9,8 @@ report (periods, missed deadlines and their share, |period - Ts| p50/p99/max).
     .venv/bin/python bench/bench_realtime.py [--scenario closed_loop] [--priority 80]
 
 Under each table, what the loop did (from the bag): periods measured, commands, watchdog
-trips and the largest torque command; a lockstep run of the scenario commands at most
-about 1 p.u.
+trips and the largest torque command (plant, reference, controller and recorder alone,
+keeping their period on closed_loop, commanded at most 1.02 p.u.).
 
 Variants: ``plain`` (normal scheduling, automatic collector), ``idle gc`` (collections
 only in idle time between periods, the default of real-time runs), ``priority + pinning``

@@ -5,12 +5,11 @@ from __future__ import annotations
 import os
 import re
 import subprocess
-import time
 from typing import Any
 
 from tests.conftest import BIN, run_cli
 from twomass_testing import GraphProcess
-from twomass_testing.processes import process_alive
+from twomass_testing.processes import process_alive, wait_ended
 
 
 def _started_pid(stdout: str) -> int:
@@ -39,10 +38,7 @@ def test_two_starts_of_one_name_at_once_start_one(launch_graph: Any) -> None:
                             if p.returncode == 0))
     assert process_alive(pid)
     assert g.stop() == 0, g.output
-    deadline = time.monotonic() + 10.0
-    while process_alive(pid) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not process_alive(pid), "the started estimator outlived its run by 10 s"
+    assert not wait_ended([pid], 10.0), "the started estimator outlived its run by 10 s"
 
 
 def test_a_started_estimator_ends_with_a_killed_launcher(launch_graph: Any) -> None:
@@ -56,10 +52,8 @@ def test_a_started_estimator_ends_with_a_killed_launcher(launch_graph: Any) -> N
     assert res.returncode == 0, res.stderr
     pid = _started_pid(res.stdout)
     g.kill()
-    deadline = time.monotonic() + 10.0
-    while process_alive(pid) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not process_alive(pid), "the started estimator outlived its killed launcher by 10 s"
+    assert not wait_ended([pid], 10.0), \
+        "the started estimator outlived its killed launcher by 10 s"
     launch_graph("--scenario", "step", "--plant", "clean", "--mode", "realtime",
                  "--keep-running")
     res = run_cli("estimator", "start", "luenberger", "--timeout", "120", env=env,

@@ -105,7 +105,8 @@ class LaunchResult:
     def keep_up_warning(self, plant: str = "/plant") -> str:
         """In words, where a real-time run's loop did not keep its period: the plant
         missed more than KEEP_UP_SHARE of its periods, or its command watchdog tripped
-        (the controller's commands came too late). "" when it kept up, or in lockstep."""
+        (the controller's commands came too late). "" when it kept up. Only a real-time
+        run's figures mean this; a lockstep plant misses no period by construction."""
         d = self.diagnostics.get(plant)
         missed = int(d.get("missed", 0)) if d else 0
         periods = missed + (int(d.get("ticks", 0)) if d else 0)

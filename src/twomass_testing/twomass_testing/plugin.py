@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from twomass_common.dds import PROFILES, PROFILES_ENV
+from twomass_common.dds import PROFILES_ENV, profiles_file
 from twomass_testing.processes import GraphProcess, NodeProcess
 from twomass_testing.streams import RosClient
 
@@ -50,7 +50,7 @@ def ros_domain(monkeypatch: pytest.MonkeyPatch) -> int:
     and the Fast DDS settings the twomass processes use."""
     dom = next_domain_id()
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    monkeypatch.setenv(PROFILES_ENV, os.environ.get(PROFILES_ENV) or str(PROFILES))
+    monkeypatch.setenv(PROFILES_ENV, profiles_file())
     monkeypatch.setenv("ROS_DOMAIN_ID", str(dom))
     return dom
 

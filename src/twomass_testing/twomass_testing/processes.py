@@ -10,7 +10,7 @@ import threading
 import time
 from pathlib import Path
 
-__all__ = ["GraphProcess", "NodeProcess", "bin_dir", "process_alive"]
+__all__ = ["GraphProcess", "NodeProcess", "bin_dir", "process_alive", "wait_ended"]
 
 
 def bin_dir() -> Path:
@@ -25,6 +25,19 @@ def process_alive(pid: int) -> bool:
             return f.read().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def wait_ended(pids: list[int], timeout: float) -> list[int]:
+    """Wait up to ``timeout`` s for the processes ``pids`` to end; those still running."""
+    end = time.monotonic() + timeout
+    while any(process_alive(p) for p in pids) and time.monotonic() < end:
+        time.sleep(0.05)
+    return [p for p in pids if process_alive(p)]
+
+
+def _printed_pid(line: str) -> int:
+    """The pid in a launcher line "started NODE (..., pid N)"."""
+    return int(line.rsplit("pid ", 1)[1].split(")")[0])
 
 
 class _Process:
@@ -107,12 +120,12 @@ class GraphProcess(_Process):
         """The pid the launcher printed for ``node`` (e.g. /controller)."""
         for line in self.lines:
             if f"started {node} (" in line:
-                return int(line.rsplit("pid ", 1)[1].split(")")[0])
+                return _printed_pid(line)
         raise AssertionError(f"no pid printed for {node}:\n{self.output}")
 
     def node_pids(self) -> list[int]:
         """The pids of every node process the launcher printed it started."""
-        return [int(line.rsplit("pid ", 1)[1].split(")")[0]) for line in self.lines
+        return [_printed_pid(line) for line in self.lines
                 if line.lstrip().startswith("started ") and "pid " in line]
 
     def kill(self, timeout: float = 20.0) -> None:
@@ -124,10 +137,7 @@ class GraphProcess(_Process):
         """
         pids = self.node_pids()
         super().kill()
-        end = time.monotonic() + timeout
-        while any(process_alive(p) for p in pids) and time.monotonic() < end:
-            time.sleep(0.05)
-        left = [p for p in pids if process_alive(p)]
+        left = wait_ended(pids, timeout)
         assert not left, f"node processes {left} outlived their killed launcher by {timeout:g} s"
 
     def wait_connected(self, timeout: float = 120.0) -> None:
