@@ -58,10 +58,13 @@ def test_feedback_set_from_foxglove_switches_at_one_sample_bumpless(
         "--scenario", str(_scenario(tmp_path, 5.0)), "--plant", "rig", "--feedback", "none",
         "--estimators", "kalman", "--rate", "1", "--record", str(bag), "--view",
         "--view-port", str(port))
+    meas = ros_client.record(topics.MEASUREMENT, topics.MEASUREMENT_NAMES)
     with connected(port, g) as client:
         _params(client, ["/controller.feedback", "/controller.feedback_timeout",
                          "/plant.command_timeout", "/estimator_kalman.estimator"])
         assert client.params["/controller.feedback"] == "none"
+        # The switch is judged against the 200 samples before it: not before 0.3 s.
+        ros_client.wait_for(meas, lambda s: len(s) > 300, 30.0, "0.3 s of the run")
         client.subscribe_parameters(["/controller.feedback", "/controller.feedback_timeout"])
         client.set_parameters({"/controller.feedback": "kalman"}, rid="swap")
         client.until(lambda: any(n == "/controller.feedback" and v == "kalman" and i == "swap"

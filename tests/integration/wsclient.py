@@ -79,6 +79,7 @@ class Client:
         self.playback: list[dict[str, Any]] = []
         self.times: list[int] = []
         self.graph: dict[str, Any] = {"published": {}, "subscribed": {}}
+        self.ops: list[str] = []  # the channel and session messages, in order, for failures
         self._call = 0
         self._client_channel = 0
 
@@ -91,11 +92,25 @@ class Client:
         m = json.loads(msg)
         op = m["op"]
         if op == "serverInfo":
+            self.ops.append(f"serverInfo {m.get('sessionId')}")
             self.info = m
         elif op == "advertise":
+            self.ops.append("advertise " + ", ".join(f"{c['topic']}={c['id']}"
+                                                     for c in m["channels"]))
+            again = []
             for ch in m["channels"]:
+                old = self.channels.get(ch["topic"])
                 self.channels[ch["topic"]] = ch
+                if old is not None and old["id"] != ch["id"]:
+                    again.append(ch["topic"])
+            # A topic advertised anew under another id: subscribe to it again, as
+            # Foxglove does.
+            for sid, topic in self.subs.items():
+                if topic in again:
+                    self.send({"op": "subscribe", "subscriptions": [
+                        {"id": sid, "channelId": self.channels[topic]["id"]}]})
         elif op == "unadvertise":
+            self.ops.append(f"unadvertise {m['channelIds']}")
             gone = set(m["channelIds"])
             self.channels = {t: c for t, c in self.channels.items() if c["id"] not in gone}
         elif op == "status":
@@ -151,7 +166,8 @@ class Client:
         end = time.monotonic() + timeout
         while not cond():
             left = end - time.monotonic()
-            assert left > 0, f"no {what} within {timeout:g} s (statuses: {self.statuses})"
+            assert left > 0, (f"no {what} within {timeout:g} s (statuses: {self.statuses}; "
+                              f"channel messages: {self.ops})")
             try:
                 self._handle(self.ws.recv(timeout=min(left, 0.5)))
             except TimeoutError:

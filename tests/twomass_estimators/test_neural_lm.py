@@ -5,9 +5,10 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 
 from twomass_estimators.neural.dataset import RunArrays
-from twomass_estimators.neural.lm import LMConfig, fit, train_restarts
+from twomass_estimators.neural.lm import LMConfig, best_of, fit, train_restarts
 from twomass_estimators.neural.nets import NetSpec
 
 
@@ -91,3 +92,19 @@ def test_pruning_only_ever_lowers_the_error() -> None:
         assert b["connections"] == a["connections"] - 1
         assert b["error"] < a["error"]
     assert out.connections == steps[-1]["connections"] < 65
+
+
+def test_restarts_run_apart_pick_the_same_best_as_the_loop() -> None:
+    """Each restart alone (``only``) gives the loop's result for it, and ``best_of`` the
+    loop's choice: train-all runs a network's restarts as separate tasks."""
+    spec, X, y = _teacher("ff", n=300)
+    cfg = LMConfig(epochs=20, restarts=3, seed=4)
+    mask = np.ones(spec.size, bool)
+    loop = train_restarts(spec, mask, X, y, X, y, cfg)
+    apart = [train_restarts(spec, mask, X, y, X, y, cfg, only=r) for r in range(3)]
+    assert [a.restart for a in apart] == [0, 1, 2]
+    best = best_of(apart)
+    assert best.restart == loop.restart
+    assert np.array_equal(best.theta, loop.theta)
+    with pytest.raises(ValueError, match="restart 3: expected 0 to 2"):
+        train_restarts(spec, mask, X, y, X, y, cfg, only=3)

@@ -13,7 +13,7 @@ from twomass_estimators.neural.shipped import recipes
 from twomass_sim import simulate
 from twomass_sim.cluster import Engine, Task
 from twomass_sim.runconfig import resolve
-from twomass_sim.trainall import make_network, without_clock
+from twomass_sim.trainall import _finish, make_network, network_tasks, without_clock
 
 
 def _bag(out: Path, scenario: str, duration: float) -> Path:
@@ -27,25 +27,35 @@ def _bag(out: Path, scenario: str, duration: float) -> Path:
 @pytest.mark.timeout(600)
 def test_networks_are_the_same_bytes_on_one_process_and_two_workers(tmp_path: Path) -> None:
     """Three short trainings of the rig set (FF, CF, linear): saved as train-all saves them,
-    the files from a two-worker cluster equal those made in process; no wall-clock left."""
+    the files from a two-worker cluster, each restart a task of its own, equal those
+    trained in one loop in process; no wall-clock left."""
     runs = load_runs([_bag(tmp_path / "training", "training", 4.0)])
     test_run = load_runs([_bag(tmp_path / "testing", "testing", 2.0)])[0]
-    todo = [(r, t) for r in recipes("rig") if not r.prune_from
-            for t in ("w2", "ms")][:3]
-    tasks = []
+    trained = [(r, t) for r in recipes("rig") if not r.prune_from for t in ("w2", "ms")]
+    todo = [*trained[:3], (recipes("rig")[2], "w2")]
+    assert todo[-1][0].cfg.arch == "linear"
+    whole: list[Task] = []
+    split: list[Task] = []
+    models: list[int] = []
     for r, t in todo:
-        cfg = r.config(t, restarts=1)
+        cfg = r.config(t, restarts=2)
         cfg = dataclasses.replace(cfg, lm=dataclasses.replace(cfg.lm, epochs=15))
-        tasks.append(Task(f"{r.name} {t}", make_network,
+        whole.append(Task(f"{r.name} {t}", make_network,
                           ("rig", r.name, cfg, runs, test_run, 1, True)))
-    files: dict[int, list[bytes]] = {}
-    for workers in (1, 2):
-        with Engine(workers=workers) as eng:
-            models = eng.run(tasks, "train")
-        files[workers] = []
-        for i, m in enumerate(models):
-            p = tmp_path / f"w{workers}" / f"{i}.json"
+        split += network_tasks(f"{r.name} {t}", cfg, runs, 1, _finish,
+                               ("rig", r.name, test_run), len(split))
+        models.append(len(split) - 1)
+    assert len(split) == 3 * (1 + 2 + 1) + 2  # data, restarts, assembly; linear: none
+    with Engine() as eng:
+        here = eng.run(whole, "train")
+    with Engine(workers=2) as eng:
+        results = eng.run(split, "train")
+    files: dict[str, list[bytes]] = {}
+    for key, made in (("here", here), ("split", [results[i] for i in models])):
+        files[key] = []
+        for i, m in enumerate(made):
+            p = tmp_path / key / f"{i}.json"
             modelfile.save(without_clock(m), p)
-            files[workers].append(p.read_bytes())
-    assert files[1] == files[2]
-    assert all(b'"seconds"' not in b for b in files[1])
+            files[key].append(p.read_bytes())
+    assert files["here"] == files["split"]
+    assert all(b'"seconds"' not in b for b in files["here"])

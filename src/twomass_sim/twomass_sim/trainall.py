@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -38,11 +39,13 @@ from twomass_estimators.neural.shipped import (
     robust_recipes,
 )
 from twomass_estimators.neural.threads import set_threads
+from twomass_estimators.neural.train import Prepared, assemble, prepare, restart
 from twomass_sim import simulate
 from twomass_sim.cluster import After, Engine, Task
 from twomass_sim.runconfig import resolve
 
-__all__ = ["make_network", "make_robust_network", "prune_network", "robust_assignments",
+__all__ = ["assemble_network", "finish_robust", "make_network", "network_tasks",
+           "prepare_network", "prune_network", "restart_network", "robust_assignments",
            "save_randomised_set", "simulate_bag", "train_all", "train_robust",
            "without_clock"]
 
@@ -70,6 +73,45 @@ def make_network(preset: str, name: str, cfg: Any, runs: Any, test_run: Any,
     set_threads(threads)
     model = train_one(runs, cfg, quiet=quiet)
     return _finish(model, preset, name, test_run)
+
+
+def prepare_network(runs: Any, cfg: Any) -> Prepared:
+    """A network's training problem as one task (dataset, normalisation, linear fit)."""
+    return prepare(runs, cfg)
+
+
+def restart_network(prep: Prepared, r: int, threads: int) -> Any:
+    """One restart of a network as one task."""
+    set_threads(threads)
+    return restart(prep, r)
+
+
+def assemble_network(finish: Callable[..., NeuralModel], finish_args: tuple[Any, ...],
+                     threads: int, prep: Prepared, *results: Any) -> NeuralModel:
+    """A network from its restarts' results as one task, with ``finish(model,
+    *finish_args)``'s test metrics and provenance."""
+    set_threads(threads)
+    return finish(assemble(prep, results), *finish_args)
+
+
+def network_tasks(name: str, cfg: Any, runs: Any, threads: int,
+                  finish: Callable[..., NeuralModel], finish_args: tuple[Any, ...],
+                  first: int) -> list[Task]:
+    """The tasks that train one network, the first at index ``first`` of its run.
+
+    One task prepares the data, one per restart trains (the restarts of one network
+    run side by side: the largest network is a third of a set's training), and the
+    last picks the best and finishes it; its result is the model. The model is the
+    same bytes as ``train`` makes in one loop.
+    """
+    prep = Task(f"{name} data", prepare_network, (runs, cfg))
+    n = 0 if cfg.arch == "linear" else cfg.lm.restarts
+    tasks = [prep] + [Task(f"{name} restart {r}", restart_network, (After(first), r, threads))
+                      for r in range(n)]
+    tasks.append(Task(name, assemble_network,
+                      (finish, finish_args, threads, After(first),
+                       *(After(first + 1 + r) for r in range(n)))))
+    return tasks
 
 
 def prune_network(preset: str, name: str, model: NeuralModel, runs: Any, test_run: Any,
@@ -128,21 +170,27 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
         test_bag = simulate_bag("testing", preset, work / f"testing_{preset}")
         runs = load_runs([train_bag])
         test_run = load_runs([test_bag])[0]
-        # Trained networks first, each pruned one after its own trained one only: one run,
-        # so that a pruning starts as soon as its network is done.
-        todo = sorted(((r, t) for r in recipes(preset) for t in ("w2", "ms")),
-                      key=lambda rt: bool(rt[0].prune_from))
-        at = {(r.name, t): i for i, (r, t) in enumerate(todo)}
-        tasks = [Task(f"{preset} {r.name} {t}", prune_network,
-                      (preset, r.name, After(at[(r.prune_from, t)]), runs, test_run,
-                       threads, quiet))
-                 if r.prune_from else
-                 Task(f"{preset} {r.name} {t}", make_network,
-                      (preset, r.name, r.config(t, restarts), runs, test_run, threads,
-                       quiet))
-                 for r, t in todo]
-        for (recipe, target), model in zip(todo, engine.run(tasks, f"train {preset}"),
-                                           strict=True):
+        # Each trained network with the networks pruned from it right after: a pruning
+        # then starts as soon as its own network is done, beside the others' restarts.
+        tasks: list[Task] = []
+        made: list[tuple[Any, str, int]] = []  # (recipe, target, index of its model)
+        for trained in (r for r in recipes(preset) if not r.prune_from):
+            for t in ("w2", "ms"):
+                tasks += network_tasks(f"{preset} {trained.name} {t}",
+                                       trained.config(t, restarts), runs, threads, _finish,
+                                       (preset, trained.name, test_run), len(tasks))
+                made.append((trained, t, at := len(tasks) - 1))
+                for r in recipes(preset):
+                    if r.prune_from == trained.name:
+                        tasks.append(Task(f"{preset} {r.name} {t}", prune_network,
+                                          (preset, r.name, After(at), runs, test_run,
+                                           threads, quiet)))
+                        made.append((r, t, len(tasks) - 1))
+        results = engine.run(tasks, f"train {preset}")
+        order = {r.name: i for i, r in enumerate(recipes(preset))}
+        for recipe, target, i in sorted(made, key=lambda m: (bool(m[0].prune_from),
+                                                              order[m[0].name])):
+            model = results[i]
             path = root / preset / f"{recipe.name}_{target}.json"
             modelfile.save(without_clock(model), path, force=True)  # remakes the set
             t = model.metrics["test"]
@@ -187,10 +235,15 @@ def train_robust(*, work: Path, models: Path | None = None, restarts: int | None
     engine = engine or Engine()
     mine = [(r, t) for r in robust_recipes() if names is None or r.name in names
             for t in targets]
-    tasks = [Task(f"{ROBUST} {r.name} {t}", make_robust_network,
-                  (r.name, r.config(t, restarts), data, test_runs, plants, seed, threads,
-                   not engine.in_process)) for r, t in mine]
-    save_randomised_set(root / ROBUST, mine, engine.run(tasks, f"train {ROBUST}"))
+    tasks: list[Task] = []
+    at = []
+    for r, t in mine:
+        tasks += network_tasks(f"{ROBUST} {r.name} {t}", r.config(t, restarts), data,
+                               threads, finish_robust, (r.name, test_runs, plants, seed),
+                               len(tasks))
+        at.append(len(tasks) - 1)
+    results = engine.run(tasks, f"train {ROBUST}")
+    save_randomised_set(root / ROBUST, mine, [results[i] for i in at])
 
 
 def save_randomised_set(folder: Path, made: list[tuple[Any, str]],
@@ -207,12 +260,9 @@ def save_randomised_set(folder: Path, made: list[tuple[Any, str]],
               f"{t[2]:.4f} % -> {path}", flush=True)
 
 
-def make_robust_network(name: str, cfg: Any, data: Any, test_runs: dict[str, Any],
-                        plants: Any, seed: int, threads: int, quiet: bool) -> NeuralModel:
-    """One network of the ``rig_robust`` set as one task: trained on every randomised
-    plant, tested on the nominal rig and with T2 halved and doubled."""
-    set_threads(threads)
-    model = train_one(data, cfg, quiet=quiet)
+def finish_robust(model: NeuralModel, name: str, test_runs: dict[str, Any], plants: Any,
+                  seed: int) -> NeuralModel:
+    """A trained ``rig_robust`` network with its provenance and its three tests."""
     model.training["preset"] = "rig"
     model.training["name"] = name
     model.training["set"] = ROBUST

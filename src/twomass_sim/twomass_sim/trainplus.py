@@ -20,7 +20,6 @@ from twomass_common.files import write_text
 from twomass_common.profiles import draw
 from twomass_estimators.neural.dataset import load_runs
 from twomass_estimators.neural.modelfile import NeuralModel
-from twomass_estimators.neural.progress import train_one
 from twomass_estimators.neural.register import MODELS_DIR
 from twomass_estimators.neural.shipped import (
     PLUS,
@@ -30,16 +29,16 @@ from twomass_estimators.neural.shipped import (
     plus_plants,
     plus_recipes,
 )
-from twomass_estimators.neural.threads import set_threads
 from twomass_sim.cluster import Engine, Task
 from twomass_sim.trainall import (
     _test_metrics,
+    network_tasks,
     robust_assignments,
     save_randomised_set,
     simulate_bag,
 )
 
-__all__ = ["make_plus_network", "plus_profile_file", "train_plus"]
+__all__ = ["finish_plus", "plus_profile_file", "train_plus"]
 
 
 def plus_profile_file(i: int, work: Path) -> Path:
@@ -79,17 +78,19 @@ def train_plus(*, work: Path, models: Path | None = None, restarts: int | None =
         print(f"{PLUS} training run {i}: profile seed {PLUS_SEED + i}, "
               f"{drawn or 'nominal rig'}", flush=True)
     mine = [(r, t) for r in plus_recipes() for t in targets]
-    tasks = [Task(f"{PLUS} {r.name} {t}", make_plus_network,
-                  (r.name, r.config(t, restarts), data, test_runs, plants, threads,
-                   not engine.in_process)) for r, t in mine]
-    save_randomised_set(root / PLUS, mine, engine.run(tasks, f"train {PLUS}"))
+    tasks: list[Task] = []
+    at = []
+    for r, t in mine:
+        tasks += network_tasks(f"{PLUS} {r.name} {t}", r.config(t, restarts), data,
+                               threads, finish_plus, (r.name, test_runs, plants), len(tasks))
+        at.append(len(tasks) - 1)
+    results = engine.run(tasks, f"train {PLUS}")
+    save_randomised_set(root / PLUS, mine, [results[i] for i in at])
 
 
-def make_plus_network(name: str, cfg: Any, data: Any, test_runs: dict[str, Any],
-                      plants: Any, threads: int, quiet: bool) -> NeuralModel:
-    """One network of the ``rig_plus`` set as one task, with its provenance and tests."""
-    set_threads(threads)
-    model = train_one(data, cfg, quiet=quiet)
+def finish_plus(model: NeuralModel, name: str, test_runs: dict[str, Any],
+                plants: Any) -> NeuralModel:
+    """A trained ``rig_plus`` network with its provenance and its three tests."""
     spec = dataclasses.asdict(PLUS_PROFILES)
     model.training["preset"] = "rig"
     model.training["name"] = name

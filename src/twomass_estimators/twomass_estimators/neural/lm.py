@@ -8,7 +8,7 @@ Restarts draw new Nguyen-Widrow weights from seed + restart; the best on validat
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +17,7 @@ import torch
 from twomass_common.config import param
 from twomass_estimators.neural.nets import NetSpec
 
-__all__ = ["LMConfig", "LMResult", "fit", "train_restarts"]
+__all__ = ["LMConfig", "LMResult", "best_of", "fit", "train_restarts"]
 
 
 @dataclass(frozen=True)
@@ -140,17 +140,33 @@ def fit(spec: NetSpec, theta0: np.ndarray, mask: np.ndarray, X: np.ndarray, y: n
 def train_restarts(spec: NetSpec, mask: np.ndarray, X: np.ndarray, y: np.ndarray,
                    Xv: np.ndarray, yv: np.ndarray, cfg: LMConfig, *,
                    init: Callable[[np.random.Generator], np.ndarray] | None = None,
-                   progress: Callable[[int, LMResult], None] | None = None) -> LMResult:
-    """Train ``cfg.restarts`` times from seeded initial weights; keep the best validation."""
-    best: LMResult | None = None
-    for r in range(cfg.restarts):
+                   progress: Callable[[int, LMResult], None] | None = None,
+                   only: int | None = None) -> LMResult:
+    """Train ``cfg.restarts`` times from seeded initial weights; keep the best validation.
+
+    ``only``: restart ``only`` alone (its own seed, as in the full loop), so that the
+    restarts can run apart and ``best_of`` their results picks the same one.
+    """
+    results = []
+    for r in range(cfg.restarts) if only is None else (only,):
+        if not 0 <= r < cfg.restarts:
+            raise ValueError(f"restart {r}: expected 0 to {cfg.restarts - 1}")
         rng = np.random.default_rng([cfg.seed, r])
         theta0 = (init or spec.init)(rng)
         res = fit(spec, theta0, mask, X, y, Xv, yv, cfg)
         res.restart = r
         if progress is not None:
             progress(r, res)
-        if best is None or res.val_mse < best.val_mse:
+        results.append(res)
+    return best_of(results)
+
+
+def best_of(results: Sequence[LMResult]) -> LMResult:
+    """The result of the lowest validation error; of equal ones the earliest restart."""
+    if not results:
+        raise ValueError("no restart results to choose from")
+    best = results[0]
+    for res in results[1:]:
+        if res.val_mse < best.val_mse:
             best = res
-    assert best is not None
     return best

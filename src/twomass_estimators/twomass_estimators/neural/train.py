@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import torch
 
 from twomass_common.config import param, to_dict, validate
 from twomass_common.errors import ConfigError
@@ -22,13 +21,14 @@ from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural.arch import ARCHS
 from twomass_estimators.neural.dataset import Dataset, RunArrays, make_dataset
 from twomass_estimators.neural.features import FORMS, InputDesign
-from twomass_estimators.neural.lm import LMConfig, LMResult, fit, train_restarts
+from twomass_estimators.neural.lm import LMConfig, LMResult, best_of, fit, train_restarts
 from twomass_estimators.neural.modelfile import NeuralModel
 from twomass_estimators.neural.nets import NetSpec
 from twomass_estimators.neural.norm import TARGETS, Normalisation
 from twomass_estimators.neural.observer import ObserverSpec
 
-__all__ = ["TrainConfig", "dithered", "eq12", "evaluate_rows", "fit_linear", "train"]
+__all__ = ["Prepared", "TrainConfig", "assemble", "dithered", "eq12", "evaluate_rows",
+           "fit_linear", "prepare", "restart", "restarts_of", "train"]
 
 # The input design's defaults are InputDesign's (features.py): one default for eq. 10.
 _DESIGN = InputDesign()
@@ -172,9 +172,27 @@ def _mae_rounds(spec: NetSpec, theta: np.ndarray, X: np.ndarray, y: np.ndarray,
     return best, log
 
 
-def train(runs: Sequence[RunArrays], cfg: TrainConfig, *, val_runs: Sequence[RunArrays] = (),
-          progress: Callable[[int, LMResult], None] | None = None) -> NeuralModel:
-    """Train the network of ``cfg`` on ``runs``; validation from ``val_runs`` or a split."""
+@dataclass(frozen=True)
+class Prepared:
+    """A network's training problem, ready for its restarts (``prepare``).
+
+    Everything a restart needs and nothing it changes: so the restarts of one network
+    can run as separate tasks, on any worker, and ``assemble`` picks the same best one
+    as ``train`` does in one loop.
+    """
+
+    cfg: TrainConfig
+    ds: Dataset
+    norm: Normalisation
+    spec: NetSpec
+    Xn: np.ndarray
+    yn: np.ndarray
+    lin: np.ndarray  # least-squares linear weights (normalised units)
+
+
+def prepare(runs: Sequence[RunArrays], cfg: TrainConfig, *,
+            val_runs: Sequence[RunArrays] = ()) -> Prepared:
+    """The dataset, normalisation and linear optimum of ``cfg`` on ``runs``."""
     cfg.check()
     runs = dithered(runs, cfg)
     ds = make_dataset(runs, cfg.design(), cfg.target, val_runs=val_runs,
@@ -183,36 +201,72 @@ def train(runs: Sequence[RunArrays], cfg: TrainConfig, *, val_runs: Sequence[Run
     Xn = (ds.X - norm.x_offset) / norm.x_scale
     yn = (ds.y - norm.y_offset) / norm.y_scale
     spec = NetSpec(cfg.arch, ds.design.n_inputs, cfg.hidden)
+    return Prepared(cfg, ds, norm, spec, Xn, yn, fit_linear(Xn[ds.train], yn[ds.train]))
+
+
+def restarts_of(prep: Prepared) -> int:
+    """How many restarts ``prep`` needs (none for the linear model)."""
+    return 0 if prep.cfg.arch == "linear" else prep.cfg.lm.restarts
+
+
+def restart(prep: Prepared, r: int) -> LMResult:
+    """Restart ``r`` of ``prep``: LM from its own seeded initial weights.
+
+    The first half of the restarts start from the linear optimum, the rest from
+    Nguyen-Widrow alone; validation decides between them (``assemble``).
+    """
+    cfg, ds, spec = prep.cfg, prep.ds, prep.spec
+    n_lin = cfg.lm.restarts // 2 if cfg.lin_init else 0
+
+    def init(rng: np.random.Generator) -> np.ndarray:
+        k = int(rng.integers(1 << 30))
+        if r < n_lin:
+            return spec.init_linear(np.random.default_rng(k), prep.lin)
+        return spec.init(np.random.default_rng(k))
+
+    res = train_restarts(spec, np.ones(spec.size, bool), prep.Xn[ds.train],
+                         prep.yn[ds.train], prep.Xn[ds.val], prep.yn[ds.val], cfg.lm,
+                         init=init, only=r)
+    return res
+
+
+def assemble(prep: Prepared, results: Sequence[LMResult],
+             seconds: float | None = None) -> NeuralModel:
+    """The model of ``prep`` from its restarts' ``results`` (in restart order): the best
+    on validation, then the reweighted rounds of loss mae; ``seconds`` of training."""
+    cfg, ds, spec = prep.cfg, prep.ds, prep.spec
+    if len(results) != restarts_of(prep):
+        raise ValueError(f"{len(results)} restart results: expected {restarts_of(prep)}")
     t0 = time.perf_counter()
     info: dict[str, Any] = {}
     if cfg.arch == "linear":
-        theta = fit_linear(Xn[ds.train], yn[ds.train])
+        theta = prep.lin
     else:
-        torch.manual_seed(cfg.seed)
-        lin = fit_linear(Xn[ds.train], yn[ds.train])
-        n_lin = cfg.lm.restarts // 2 if cfg.lin_init else 0
-
-        def init(rng: np.random.Generator) -> np.ndarray:
-            # The first half of the restarts start from the linear optimum, the rest
-            # from Nguyen-Widrow alone; validation decides between them.
-            k = int(rng.integers(1 << 30))
-            counter[0] += 1
-            if counter[0] <= n_lin:
-                return spec.init_linear(np.random.default_rng(k), lin)
-            return spec.init(np.random.default_rng(k))
-
-        counter = [0]
-        res = train_restarts(spec, np.ones(spec.size, bool), Xn[ds.train], yn[ds.train],
-                             Xn[ds.val], yn[ds.val], cfg.lm, init=init, progress=progress)
+        res = best_of(results)
         theta = res.theta
         info = {"restart": res.restart, "epochs": res.epochs, "train_mse": res.train_mse,
                 "val_mse": res.val_mse}
         if cfg.loss == "mae":
-            theta, info["mae_rounds"] = _mae_rounds(spec, theta, Xn[ds.train],
-                                                    yn[ds.train], Xn[ds.val], yn[ds.val],
-                                                    cfg)
-    model = NeuralModel(cfg.target, spec, ds.design, norm, theta, np.ones(spec.size, bool))
-    model.training = {**_record(cfg, ds), "seconds": round(time.perf_counter() - t0, 2),
-                      "lm": info}
+            theta, info["mae_rounds"] = _mae_rounds(spec, theta, prep.Xn[ds.train],
+                                                    prep.yn[ds.train], prep.Xn[ds.val],
+                                                    prep.yn[ds.val], cfg)
+    model = NeuralModel(cfg.target, spec, ds.design, prep.norm, theta,
+                        np.ones(spec.size, bool))
+    took = time.perf_counter() - t0 + (seconds or 0.0)
+    model.training = {**_record(cfg, ds), "seconds": round(took, 2), "lm": info}
     model.metrics = evaluate_rows(model, ds)
     return model
+
+
+def train(runs: Sequence[RunArrays], cfg: TrainConfig, *, val_runs: Sequence[RunArrays] = (),
+          progress: Callable[[int, LMResult], None] | None = None) -> NeuralModel:
+    """Train the network of ``cfg`` on ``runs``; validation from ``val_runs`` or a split."""
+    prep = prepare(runs, cfg, val_runs=val_runs)
+    t0 = time.perf_counter()
+    results = []
+    for r in range(restarts_of(prep)):
+        res = restart(prep, r)
+        if progress is not None:
+            progress(r, res)
+        results.append(res)
+    return assemble(prep, results, seconds=time.perf_counter() - t0)
