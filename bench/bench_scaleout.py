@@ -2,7 +2,7 @@
 
 Prints: wall time of ``experiment montecarlo --plants 40`` and of ``train-all --presets
 rig`` with ``--workers 1`` and ``--workers 2`` and the speed-up; the task sizes (seconds
-per plant, per network) and the overhead per task (an empty task's round trip on a
+per plant; per data, restart, assembly and pruning task of train-all, timed in process) and the overhead per task (an empty task's round trip on a
 two-worker cluster) as a share of them; the wall time of ``montecarlo --plants 200
 --workers 2``; and an extrapolation to 16 workers (T(n) = S + P/n fitted to the one- and
 two-worker runs, bounded below by the longest task).
@@ -12,6 +12,8 @@ Usage: .venv/bin/python bench/bench_scaleout.py [--restarts R] [--big 200] [--sk
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
 import os
 import shutil
@@ -47,6 +49,18 @@ def _train_all(root: Path, workers: int, restarts: int | None) -> float:
     return _timed("train-all", "--presets", "rig", "--work", str(root / "work"),
                   "--models", str(root / f"models{workers}"), "--workers", str(workers),
                   *extra)
+
+
+def _train_tasks(root: Path, restarts: int | None) -> list[tuple[str, float]]:
+    """(name, seconds) of every task of ``train-all --presets rig``, run in process."""
+    from twomass_sim.cluster import Engine
+    from twomass_sim.trainall import train_all
+
+    eng = Engine()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        train_all(["rig"], work=root / "work", models=root / "models_sizes",
+                  restarts=restarts, engine=eng)
+    return eng.times
 
 
 def _overhead(n: int = 200) -> tuple[float, float]:
@@ -102,16 +116,28 @@ def main() -> None:
             t2 = _train_all(root, 2, args.restarts)
             same = all((root / "models1" / f.relative_to(root / "models2")).read_bytes()
                        == f.read_bytes() for f in (root / "models2").rglob("*.json"))
-            nets = 8  # rig: nn_ff, nn_cf, linear, then nn_ff_opt pruned; w2 and ms each
             how = "" if args.restarts is None else f" --restarts {args.restarts}"
-            print(f"train-all --presets rig{how}: "
-                  f"--workers 1 {t1:.1f} s, --workers 2 {t2:.1f} s: {t1 / t2:.2f}x; task = "
-                  f"one network, {t1 / nets:.1f} s on average; overhead per task "
-                  f"{100 * per_task / (t1 / nets):.3f} %; model files the same bytes: {same}")
-            # The chain trained -> pruned is two tasks in series: at least that long.
-            est, s, p = _extrapolate(t1, t2, 16, 2 * t1 / nets)
-            print(f"  16 workers (extrapolated): {est:.1f} s ({t1 / est:.1f}x); bound by "
-                  "the chain of one trained and one pruned network, and 8 networks in all")
+            print(f"train-all --presets rig{how}: --workers 1 {t1:.1f} s, --workers 2 "
+                  f"{t2:.1f} s: {t1 / t2:.2f}x; model files the same bytes: {same}")
+            sizes = _train_tasks(root, args.restarts)
+            kinds: dict[str, list[float]] = {}
+            for name, sec in sizes:
+                kind = ("data" if name.endswith(" data") else "restart" if " restart " in
+                        name else "prune" if "_opt" in name else "assembly")
+                kinds.setdefault(kind, []).append(sec)
+            busy = sum(sec for _, sec in sizes)
+            print(f"  tasks in process: {len(sizes)}, {busy:.1f} s in all; " + "; ".join(
+                f"{k} {len(v)} x {min(v):.2f}-{max(v):.2f} s" for k, v in kinds.items()))
+            mean = busy / len(sizes)
+            print(f"  overhead per task {100 * per_task / mean:.2f} % of the mean task "
+                  f"({mean:.2f} s), {100 * per_task / min(kinds['restart']):.2f} % of the "
+                  "smallest restart")
+            # The longest chain: data, the slowest restart, assembly, then its pruning.
+            chain = max(kinds["restart"]) + max(kinds.get("prune", [0.0]))
+            est, s, p = _extrapolate(t1, t2, 16, chain)
+            print(f"  16 workers (extrapolated): {est:.1f} s ({t1 / est:.1f}x); serial part "
+                  f"S = {s:.1f} s (imports, start of the workers, bags, files), longest "
+                  f"chain {chain:.1f} s (a restart, then a pruning)")
         tb = _montecarlo(root, args.big, 2)
         print(f"montecarlo --plants {args.big} --workers 2 (open loop): {tb:.1f} s "
               f"({tb / 60:.1f} min)")

@@ -21,8 +21,9 @@ def add_cluster_options(p: argparse.ArgumentParser) -> None:
                    "(default: $DASK_SCHEDULER_ADDRESS if set; docs/scale-out.md)")
 
 
-def engine_of(args: argparse.Namespace) -> Engine:
-    """The engine that ``--workers``/``--scheduler`` (or ``$DASK_SCHEDULER_ADDRESS``) name."""
+def engine_of(args: argparse.Namespace, preload: tuple[str, ...] = ()) -> Engine:
+    """The engine that ``--workers``/``--scheduler`` (or ``$DASK_SCHEDULER_ADDRESS``) name;
+    ``preload``: the modules a local worker imports as it starts."""
     from twomass_sim.cluster import Engine
 
-    return Engine.from_options(args.workers, args.scheduler)
+    return Engine.from_options(args.workers, args.scheduler, preload)

@@ -47,10 +47,11 @@ def _start(args: argparse.Namespace) -> int:
     from twomass_nodes import verbs
 
     params = verbs.parse_params(args.param)
-    verbs.check_start(args.name, args.model)  # before the session: refused at once
-    with _session() as (node, ex):
-        print(verbs.start(node, ex, args.name, model=args.model, params=params,
-                          timeout=args.timeout))
+    # Refused at once, before the session; else its process imports while the session
+    # finds the run.
+    with verbs.Starting(args.name, args.model) as starting, _session() as (node, ex):
+        print(verbs.start(node, ex, args.name, params=params, timeout=args.timeout,
+                          starting=starting))
     return 0
 
 

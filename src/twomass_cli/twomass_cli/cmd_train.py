@@ -97,8 +97,6 @@ def _prune(args: argparse.Namespace) -> int:
 
 
 def _train_all(args: argparse.Namespace) -> int:
-    from twomass_sim.trainall import train_all
-
     _threads(args.threads)
     if args.params or args.out:
         from twomass_common.errors import ConfigError
@@ -112,12 +110,15 @@ def _train_all(args: argparse.Namespace) -> int:
         print(f"{args.out}: {len(files)} model files for the plant of {args.params}; use "
               f"them with --model {args.out}")
         return 0
-    from twomass_estimators.neural.register import PLUS
+    with engine_of(args, preload=("twomass_sim.trainall",)) as engine:
+        # The workers start (and import) while this process imports the training code.
+        engine.start()
+        from twomass_estimators.neural.register import PLUS
+        from twomass_sim.trainall import train_all
 
-    presets = [p.strip() for p in args.presets.split(",") if p.strip()]
-    others = [p for p in presets if p != PLUS]
-    models = Path(args.models) if args.models else None
-    with engine_of(args) as engine:
+        presets = [p.strip() for p in args.presets.split(",") if p.strip()]
+        others = [p for p in presets if p != PLUS]
+        models = Path(args.models) if args.models else None
         if others or not presets:
             train_all(others, work=Path(args.work), models=models, restarts=args.restarts,
                       engine=engine, threads=args.threads)

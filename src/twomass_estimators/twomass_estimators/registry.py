@@ -22,7 +22,7 @@ from twomass_common.errors import ConfigError
 from twomass_estimators.base import Estimator
 
 __all__ = ["GROUP", "ConfigFactory", "Entry", "Factory", "available", "config_of", "create",
-           "origin", "register"]
+           "origin", "preload", "register"]
 
 GROUP = "twomass.estimators"
 Factory = Callable[..., Estimator]
@@ -66,6 +66,11 @@ def _entry(name: str) -> Entry:
                           "is neither an Entry nor a factory")
     _LOADED[name] = entry
     return entry
+
+
+def preload(name: str) -> None:
+    """Import the code behind ``name`` now, so that creating it later imports nothing."""
+    _entry(name)
 
 
 def available() -> list[str]:

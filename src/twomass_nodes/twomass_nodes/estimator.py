@@ -26,6 +26,7 @@ domain's lock, ``twomass_nodes.locks``), else once discovery no longer shows it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -50,6 +51,7 @@ from twomass_estimators.base import Estimator, Stepper
 from twomass_nodes import locks
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
+from twomass_nodes.manage import PREWARM
 from twomass_nodes.params import ConfigParameters, declare_value
 from twomass_nodes.sample_node import SampleNode
 from twomass_nodes.wire import JointStateReader
@@ -361,6 +363,25 @@ TRANSITIONS = {"configure": Transition.TRANSITION_CONFIGURE,
                "shutdown": Transition.TRANSITION_INACTIVE_SHUTDOWN}
 
 
+def _prewarmed(name: str) -> list[str] | None:
+    """``twomass-estimator --prewarm NAME``: import NAME's code, then read the node's
+    arguments, one JSON line, from stdin (``manage.spawn_estimator``); None at EOF."""
+    with contextlib.suppress(Exception):  # the node reports it, with its arguments
+        registry.preload(name)
+    line = sys.stdin.readline()
+    devnull = os.open(os.devnull, os.O_RDONLY)
+    os.dup2(devnull, 0)
+    os.close(devnull)
+    if not line.strip():
+        return None  # the caller gave up (no run, a refusal): nothing to start
+    return [sys.argv[0], *json.loads(line)]
+
+
 def main() -> None:
     """Console script ``twomass-estimator``."""
-    sys.exit(run_node(EstimatorNode, prog="twomass-estimator"))
+    args: list[str] | None = sys.argv
+    if len(sys.argv) == 3 and sys.argv[1] == PREWARM:
+        args = _prewarmed(sys.argv[2])
+        if args is None:
+            sys.exit(0)
+    sys.exit(run_node(EstimatorNode, prog="twomass-estimator", args=args))

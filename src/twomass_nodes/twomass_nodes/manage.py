@@ -33,7 +33,8 @@ from twomass_nodes.paramclient import get_parameters, set_parameter
 from twomass_nodes.qos import LATCHED_QOS, SAMPLE_DEPTH
 
 __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "find",
-           "node_name_of", "restore_priority", "run_info", "start_process", "use",
+           "hand_arguments", "node_arguments", "node_name_of", "restore_priority", "run_info",
+           "spawn_estimator", "use",
            "wait_for_estimate"]
 
 SERVICE_WAIT = 5.0  # s for a node's services to appear and answer
@@ -49,6 +50,8 @@ DISCOVERY_MAX = 5.0  # s
 # (5 s ran out behind a busy suite).
 EXPECTED_WAIT = 15.0
 STARTUP_NICE = 10  # niceness of a started node until its first estimate
+# The estimator process started ahead of its arguments (``spawn_estimator``).
+PREWARM = "--prewarm"
 
 
 @dataclass
@@ -293,13 +296,30 @@ def run_info(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> dict[st
     return info if isinstance(info, dict) else {}
 
 
-def start_process(name: str, info: dict[str, Any], *, model: str | None,
-                  params: list[tuple[str, str]], log: Path,
-                  lock: int | None = None) -> subprocess.Popen[bytes]:
-    """Start the estimator node ``name`` into the run described by ``info``, detached.
+def spawn_estimator(name: str, log: Path, lock: int | None = None) -> subprocess.Popen[bytes]:
+    """Start the process of estimator ``name`` ahead of its arguments, detached.
 
-    ``lock`` (``locks.estimator_lock``) goes to the process, which holds it while it lives.
+    It imports the estimator's code (filterpy and scipy for a Kalman filter: most of its
+    start-up) while the caller still looks for the run; ``hand_arguments`` then gives it
+    the node's arguments, and closing its stdin without them ends it quietly. ``lock``
+    (``locks.estimator_lock``) goes to the process, which holds it while it lives.
     """
+    argv = [str(Path(sys.executable).parent / "twomass-estimator"), PREWARM, name]
+    fh = open(log, "wb")  # noqa: SIM115  (the child keeps it)
+    try:
+        # Its imports and set-up would take CPU from the running loop: they run at a low
+        # priority, and the caller restores it once the node is up (restore_priority).
+        return subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
+                                stdin=subprocess.PIPE, start_new_session=True,
+                                pass_fds=() if lock is None else (lock,),
+                                preexec_fn=lambda: os.nice(STARTUP_NICE))
+    finally:
+        fh.close()
+
+
+def node_arguments(name: str, info: dict[str, Any], *, model: str | None,
+                   params: list[tuple[str, str]]) -> list[str]:
+    """The ROS arguments of estimator ``name``'s node in the run described by ``info``."""
     mode = str(info.get("mode", "lockstep"))
     plant = info.get("plant") or {}
     values: list[tuple[str, str]] = [
@@ -309,20 +329,21 @@ def start_process(name: str, info: dict[str, Any], *, model: str | None,
     if model:
         values.append(("model", model))
     values += params
-    argv = [str(Path(sys.executable).parent / "twomass-estimator"), "--ros-args", "-r",
-            f"__node:={node_name_of(name)}"]
+    argv = ["--ros-args", "-r", f"__node:={node_name_of(name)}"]
     for key, value in values:
         argv += ["-p", f"{key}:={value}"]
-    fh = open(log, "wb")  # noqa: SIM115  (the child keeps it)
+    return argv
+
+
+def hand_arguments(proc: subprocess.Popen[bytes], argv: list[str] | None) -> None:
+    """Give a spawned estimator process its node's arguments (None: end it instead)."""
+    assert proc.stdin is not None
     try:
-        # Its imports and set-up would take CPU from the running loop: they run at a low
-        # priority, and the caller restores it once the node is up (restore_priority).
-        return subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True,
-                                pass_fds=() if lock is None else (lock,),
-                                preexec_fn=lambda: os.nice(STARTUP_NICE))
-    finally:
-        fh.close()
+        if argv is not None:
+            proc.stdin.write((json.dumps(argv) + "\n").encode())
+        proc.stdin.close()
+    except BrokenPipeError:
+        pass  # it ended already: the caller sees it end and reads why from its log
 
 
 def restore_priority(proc: subprocess.Popen[bytes]) -> None:

@@ -19,7 +19,8 @@ from rclpy.node import Node
 
 from twomass_common.errors import ConfigError
 
-__all__ = ["check_model", "check_start", "parse_params", "reload", "start", "stop", "use"]
+__all__ = ["Starting", "check_model", "check_start", "parse_params", "reload", "start", "stop",
+           "use"]
 
 START_TIMEOUT = 20.0  # s to wait for a started estimator's first estimate
 USE_TIMEOUT = 20.0  # s to wait for the first command that uses a new source
@@ -65,14 +66,68 @@ def check_model(model: str) -> str:
     return str(path)
 
 
-def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
-          params: Sequence[tuple[str, str]] = (), timeout: float = START_TIMEOUT) -> str:
-    """Start estimator ``name`` into the running graph; returns once it estimates."""
-    from twomass_nodes import locks, manage
+class Starting:
+    """The process of an estimator being started, spawned before the ROS session that
+    finds the run: it imports its code meanwhile (``manage.spawn_estimator``).
 
-    path = check_start(name, model)
-    # Refused at once when this machine already runs (or is starting) one of that name.
-    lock = locks.estimator_lock(os.environ.get("ROS_DOMAIN_ID", "0"), name)
+    Refuses an unknown estimator, a missing model or a name this machine runs already at
+    once, before any ROS work. As a context manager: left before ``start`` handed the
+    process its run, the process ends; either way this side's lock is released (the
+    process holds its own copy while it lives).
+    """
+
+    def __init__(self, name: str, model: str | None) -> None:
+        from twomass_nodes import locks, manage
+
+        self.name = name
+        self.model = check_start(name, model)
+        self.lock = locks.estimator_lock(os.environ.get("ROS_DOMAIN_ID", "0"), name)
+        self.log = Path(tempfile.gettempdir()) / f"twomass-estimator-{name}-{os.getpid()}.log"
+        self.handed = False
+        self.t0 = time.monotonic()
+        try:
+            self.proc = manage.spawn_estimator(name, self.log, self.lock)
+        except BaseException:
+            self._release()
+            raise
+
+    def __enter__(self) -> Starting:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _release(self) -> None:
+        if self.lock is not None:
+            os.close(self.lock)
+            self.lock = None
+
+    def close(self) -> None:
+        """End the process unless it was handed its run; release this side's lock."""
+        from twomass_nodes import manage
+
+        if not self.handed:
+            manage.hand_arguments(self.proc, None)  # at EOF it ends by itself
+            try:
+                self.proc.wait(3.0)
+            except subprocess.TimeoutExpired:
+                _end(self.proc)
+            self.log.unlink(missing_ok=True)
+            self.handed = True
+        self._release()
+
+
+def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
+          params: Sequence[tuple[str, str]] = (), timeout: float = START_TIMEOUT,
+          starting: Starting | None = None) -> str:
+    """Start estimator ``name`` into the running graph; returns once it estimates.
+
+    ``starting``: its process, spawned before the session (then ``model`` is its).
+    """
+    from twomass_nodes import manage
+
+    own = starting is None
+    starting = Starting(name, model) if starting is None else starting
     try:
         info = manage.run_info(node, ex)
         fqn = "/" + manage.node_name_of(name)
@@ -81,10 +136,10 @@ def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
             raise ConfigError(f"estimator {name} runs already (node {fqn}): "
                               f"'twomass estimator reload {name} --model FILE' "
                               "replaces its model")
-        log = Path(tempfile.gettempdir()) / f"twomass-estimator-{name}-{os.getpid()}.log"
-        t0 = time.monotonic()
-        proc = manage.start_process(name, info, model=path, params=list(params), log=log,
-                                    lock=lock)
+        proc, log = starting.proc, starting.log
+        manage.hand_arguments(proc, manage.node_arguments(
+            name, info, model=starting.model, params=list(params)))
+        starting.handed = True
         try:
             stamp = manage.wait_for_estimate(node, ex, name, proc, timeout)
         except BaseException:  # a timeout, Ctrl-C: nothing half-started stays running
@@ -93,8 +148,8 @@ def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
         finally:
             manage.restore_priority(proc)
     finally:
-        if lock is not None:
-            os.close(lock)
+        if own:
+            starting.close()
     if stamp is None:
         proc.wait()
         tail = " | ".join(ln for ln in log.read_text(errors="replace").splitlines()
@@ -102,8 +157,8 @@ def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
         raise ConfigError(f"estimator {name} ended ({proc.returncode}) before its "
                           f"first estimate: {tail}")
     return (f"started {name} (node /{manage.node_name_of(name)}, pid {proc.pid}, "
-            f"log {log}): first estimate at t = {stamp:.3f} s, {time.monotonic() - t0:.2f} s "
-            "after start")
+            f"log {log}): first estimate at t = {stamp:.3f} s, "
+            f"{time.monotonic() - starting.t0:.2f} s after start")
 
 
 def stop(node: Node, ex: Executor, name: str) -> str:

@@ -21,6 +21,7 @@ import logging
 import os
 import sys
 import threading
+import time
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -83,7 +84,8 @@ def _failure(task: Task, exc: BaseException) -> Exception:
 class Engine:
     """Runs tasks in process (``workers=1``), on a local cluster or on a given scheduler."""
 
-    def __init__(self, workers: int = 1, scheduler: str | None = None) -> None:
+    def __init__(self, workers: int = 1, scheduler: str | None = None,
+                 preload: Sequence[str] = ()) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ConfigError(f"--workers {workers}: expected a whole number >= 1")
         if scheduler is not None and not scheduler.strip():
@@ -95,18 +97,25 @@ class Engine:
                               "ADDRESS for a running one)")
         self.workers = workers
         self.scheduler = scheduler
+        # Modules a local worker imports as it starts: started early (``start``), the
+        # workers import torch and the task code while the caller still imports its own,
+        # not after the first task arrived (3-4 s of a 20 s train-all on two workers).
+        self.preload = tuple(preload)
         self._client: Any = None
         self._cluster: Any = None
         self._starting: threading.Thread | None = None
         self._start_error: Exception | None = None
+        # (task name, seconds) of every task run in process, for benchmarks' task sizes.
+        self.times: list[tuple[str, float]] = []
 
     @classmethod
-    def from_options(cls, workers: int | None, scheduler: str | None) -> Engine:
+    def from_options(cls, workers: int | None, scheduler: str | None,
+                     preload: Sequence[str] = ()) -> Engine:
         """The engine of ``--workers``/``--scheduler``; ``$DASK_SCHEDULER_ADDRESS`` stands in
         for ``--scheduler`` when neither is given."""
         if scheduler is None and workers is None:
             scheduler = os.environ.get(SCHEDULER_ENV) or None
-        return cls(1 if workers is None else workers, scheduler)
+        return cls(1 if workers is None else workers, scheduler, preload)
 
     @property
     def in_process(self) -> bool:
@@ -174,7 +183,8 @@ class Engine:
             with dask.config.set(QUIET_WORKER):
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                              processes=True, dashboard_address=None,
-                                             silence_logs=logging.CRITICAL)
+                                             silence_logs=logging.CRITICAL,
+                                             preload=list(self.preload))
             self._client = Client(self._cluster)
 
     def close(self) -> None:
@@ -206,18 +216,21 @@ class Engine:
                    disable=None)
         try:
             if self.in_process:
-                return self._run_here(tasks, bar, on_result)
+                return self._run_here(tasks, bar, on_result, self.times)
             return self._run_dask(tasks, bar, on_result)
         finally:
             bar.close()
 
     @staticmethod
     def _run_here(tasks: Sequence[Task], bar: Any,
-                  on_result: Callable[[int, Any], None] | None) -> list[Any]:
+                  on_result: Callable[[int, Any], None] | None,
+                  times: list[tuple[str, float]]) -> list[Any]:
         out: list[Any] = []
         for i, t in enumerate(tasks):
             try:
+                t0 = time.perf_counter()
                 res = t.fn(*(out[a.index] if isinstance(a, After) else a for a in t.args))
+                times.append((t.name, time.perf_counter() - t0))
             except (KeyboardInterrupt, SystemExit):
                 raise
             except Exception as exc:

@@ -149,8 +149,10 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
               threads: int = 1) -> None:
     """Make the model set of every preset in ``presets`` into ``models/<preset>/``.
 
-    Each network is one task of ``engine`` (default: in this process); the networks
-    pruned from another are tasks of a second round.
+    Each restart of a network is a task of ``engine`` (default: in this process), with
+    one task before it that prepares the data and one after that finishes the network
+    (``network_tasks``); a network pruned from another is a task that starts as soon as
+    that one is done.
     """
     for p in presets:
         if p not in (*PRESETS, ROBUST):
