@@ -2,10 +2,11 @@
 
 Prints: wall time of ``experiment montecarlo --plants 40`` and of ``train-all --presets
 rig`` with ``--workers 1`` and ``--workers 2`` and the speed-up; the task sizes (seconds
-per plant; per data, restart, assembly and pruning task of train-all, timed in process) and the overhead per task (an empty task's round trip on a
-two-worker cluster) as a share of them; the wall time of ``montecarlo --plants 200
---workers 2``; and an extrapolation to 16 workers (T(n) = S + P/n fitted to the one- and
-two-worker runs, bounded below by the longest task).
+per plant; per data, restart, assembly and pruning task of train-all, timed in process)
+and the overhead per task (an empty task's round trip on a two-worker cluster) as a
+share of them; the wall time of ``montecarlo --plants 200 --workers 2``; and an
+extrapolation to 16 workers (T(n) = S + P/n fitted to the one- and two-worker runs,
+bounded below by the longest chain of tasks; for train-all also from the measured parts).
 Usage: .venv/bin/python bench/bench_scaleout.py [--restarts R] [--big 200] [--skip-train]
 """
 
@@ -135,9 +136,17 @@ def main() -> None:
             # The longest chain: data, the slowest restart, assembly, then its pruning.
             chain = max(kinds["restart"]) + max(kinds.get("prune", [0.0]))
             est, s, p = _extrapolate(t1, t2, 16, chain)
-            print(f"  16 workers (extrapolated): {est:.1f} s ({t1 / est:.1f}x); serial part "
-                  f"S = {s:.1f} s (imports, start of the workers, bags, files), longest "
-                  f"chain {chain:.1f} s (a restart, then a pruning)")
+            print(f"  16 workers (extrapolated, T = S + P/n): {est:.1f} s ({t1 / est:.1f}x); "
+                  f"S = {s:.1f} s, longest chain {chain:.1f} s (a restart, then a pruning)")
+            # The same from what was measured apart: the serial part is what the tasks
+            # leave of the one-worker run; two workers stretch each task by the factor
+            # `slow` (two tasks at once on two cores share caches and memory).
+            serial = max(t1 - busy, 0.0)
+            slow = max(2 * (t2 - serial) / busy, 1.0)
+            t16 = serial + slow * max(chain, busy / 16)
+            print(f"  16 workers (from the parts): {t16:.1f} s ({t1 / t16:.1f}x); serial "
+                  f"{serial:.1f} s (imports, bags, files), tasks {slow:.2f}x as long as alone "
+                  f"on two workers, longest chain {chain:.1f} s")
         tb = _montecarlo(root, args.big, 2)
         print(f"montecarlo --plants {args.big} --workers 2 (open loop): {tb:.1f} s "
               f"({tb / 60:.1f} min)")
