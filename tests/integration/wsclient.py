@@ -115,6 +115,7 @@ class Client:
             self.channels = {t: c for t, c in self.channels.items() if c["id"] not in gone}
         elif op == "status":
             self.statuses.append((m["level"], m["message"]))
+            self._subscribe_again(m["message"])
         elif op == "parameterValues":
             now = time.monotonic()
             for p in m["parameters"]:
@@ -187,6 +188,21 @@ class Client:
         raise AssertionError(f"the server did not close within {timeout:g} s")
 
     # -- asking ---------------------------------------------------------------------
+
+    def _subscribe_again(self, message: str) -> None:
+        """The SDK's server sends a channel's advertisement before it enters the channel
+        into the client's map (foxglove-sdk 0.30, ``ConnectedClient::advertise_channels``):
+        a subscription sent straight back can find no channel. Send it again, as often
+        as the server answers so; a channel that is really gone is never retried."""
+        prefix = "Unknown channel ID: "
+        if not message.startswith(prefix) or not message[len(prefix):].isdigit():
+            return
+        cid = int(message[len(prefix):])
+        topic = next((t for t, c in self.channels.items() if c["id"] == cid), None)
+        again = [{"id": sid, "channelId": cid} for sid, t in self.subs.items() if t == topic]
+        if again:
+            time.sleep(0.01)
+            self.send({"op": "subscribe", "subscriptions": again})
 
     def send(self, obj: dict[str, Any] | str | bytes) -> None:
         """One message as it is (a dict goes as JSON text)."""
