@@ -163,34 +163,34 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
     engine = engine or Engine()
     engine.start()  # the workers come up while the bags are simulated
     quiet = not engine.in_process
-    for preset in presets:
-        if preset == ROBUST:
-            train_robust(work=work, models=root, restarts=restarts, engine=engine,
-                         threads=threads)
-            continue
+    # Every preset's networks in one batch: a preset's long chain (its FF network, then
+    # the pruning) runs beside the other presets' restarts, not after them.
+    tasks: list[Task] = []
+    made: dict[str, list[tuple[Any, str, int]]] = {}  # (recipe, target, index of its model)
+    for preset in (p for p in presets if p != ROBUST):
         train_bag = simulate_bag("training", preset, work / f"training_{preset}")
         test_bag = simulate_bag("testing", preset, work / f"testing_{preset}")
         runs = load_runs([train_bag])
         test_run = load_runs([test_bag])[0]
         # Each trained network with the networks pruned from it right after: a pruning
         # then starts as soon as its own network is done, beside the others' restarts.
-        tasks: list[Task] = []
-        made: list[tuple[Any, str, int]] = []  # (recipe, target, index of its model)
+        ours = made.setdefault(preset, [])
         for trained in (r for r in recipes(preset) if not r.prune_from):
             for t in ("w2", "ms"):
                 tasks += network_tasks(f"{preset} {trained.name} {t}",
                                        trained.config(t, restarts), runs, threads, _finish,
                                        (preset, trained.name, test_run), len(tasks))
-                made.append((trained, t, at := len(tasks) - 1))
+                ours.append((trained, t, at := len(tasks) - 1))
                 for r in recipes(preset):
                     if r.prune_from == trained.name:
                         tasks.append(Task(f"{preset} {r.name} {t}", prune_network,
                                           (preset, r.name, After(at), runs, test_run,
                                            threads, quiet)))
-                        made.append((r, t, len(tasks) - 1))
-        results = engine.run(tasks, f"train {preset}")
+                        ours.append((r, t, len(tasks) - 1))
+    results = engine.run(tasks, f"train {', '.join(made)}") if tasks else []
+    for preset, ours in made.items():
         order = {r.name: i for i, r in enumerate(recipes(preset))}
-        for recipe, target, i in sorted(made, key=lambda m: (bool(m[0].prune_from),
+        for recipe, target, i in sorted(ours, key=lambda m: (bool(m[0].prune_from),
                                                               order[m[0].name])):
             model = results[i]
             path = root / preset / f"{recipe.name}_{target}.json"
@@ -199,6 +199,9 @@ def train_all(presets: list[str], *, work: Path, models: Path | None = None,
             print(f"{preset:5s} {recipe.name:9s} {target}: {model.connections:2d} "
                   f"connections, testing eq. 12 {t['eq12_percent']:.4f} %, max "
                   f"{t['max_abs']:.4f} p.u. -> {path}", flush=True)
+    if ROBUST in presets:
+        train_robust(work=work, models=root, restarts=restarts, engine=engine,
+                     threads=threads)
 
 
 def robust_assignments(factors: dict[str, float], seed: int) -> list[str]:
