@@ -69,8 +69,11 @@ def _entry(name: str) -> Entry:
 
 
 def preload(name: str) -> None:
-    """Import the code behind ``name`` now, so that creating it later imports nothing."""
-    _entry(name)
+    """Import the code behind ``name`` now (its entry, and what its default config needs),
+    so that creating it later imports little."""
+    entry = _entry(name)
+    if entry.config is not None:
+        entry.config()
 
 
 def available() -> list[str]:

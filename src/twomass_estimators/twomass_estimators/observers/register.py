@@ -4,17 +4,22 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from twomass_common.config import load_yaml_mapping, override
 from twomass_estimators import registry
-from twomass_estimators.observers.kalman import KalmanConfig, KalmanEstimator
-from twomass_estimators.observers.kalman_adaptive import (
-    KalmanAdaptiveConfig,
-    KalmanAdaptiveEstimator,
-)
 from twomass_estimators.observers.linear import model_defaults
-from twomass_estimators.observers.luenberger import LuenbergerConfig, LuenbergerEstimator
+
+# Each observer's module is imported by its own functions only: the Kalman filters'
+# filterpy (with the scipy.stats and scipy.ndimage its package imports) costs a process
+# about 1 s, which a started luenberger has no use for.
+if TYPE_CHECKING:
+    from twomass_estimators.observers.kalman import KalmanConfig, KalmanEstimator
+    from twomass_estimators.observers.kalman_adaptive import (
+        KalmanAdaptiveConfig,
+        KalmanAdaptiveEstimator,
+    )
+    from twomass_estimators.observers.luenberger import LuenbergerConfig, LuenbergerEstimator
 
 __all__ = ["KALMAN", "KALMAN_ADAPTIVE", "LUENBERGER", "kalman", "kalman_adaptive",
            "kalman_adaptive_config", "kalman_config", "luenberger", "luenberger_config"]
@@ -50,6 +55,8 @@ def _options(name: str, model: str | None, options: Mapping[str, Any]) -> dict[s
 
 def kalman_config(preset: str = "rig", **options: Any) -> KalmanConfig:
     """The Kalman filter settings for a plant preset, with ``options`` overriding fields."""
+    from twomass_estimators.observers.kalman import KalmanConfig
+
     values = {**model_defaults(preset), **KALMAN_TUNED.get(preset, {}), **options}
     cfg = override(KalmanConfig(), values, "kalman")
     cfg.check("kalman")
@@ -58,6 +65,8 @@ def kalman_config(preset: str = "rig", **options: Any) -> KalmanConfig:
 
 def kalman_adaptive_config(preset: str = "rig", **options: Any) -> KalmanAdaptiveConfig:
     """The adaptive (T2-estimating) Kalman filter settings for a plant preset."""
+    from twomass_estimators.observers.kalman_adaptive import KalmanAdaptiveConfig
+
     values = {**model_defaults(preset), **KALMAN_ADAPTIVE_TUNED.get(preset, {}), **options}
     cfg = override(KalmanAdaptiveConfig(), values, "kalman_adaptive")
     cfg.check("kalman_adaptive")
@@ -66,6 +75,8 @@ def kalman_adaptive_config(preset: str = "rig", **options: Any) -> KalmanAdaptiv
 
 def luenberger_config(preset: str = "rig", **options: Any) -> LuenbergerConfig:
     """The Luenberger observer settings for a plant preset, ``options`` overriding fields."""
+    from twomass_estimators.observers.luenberger import LuenbergerConfig
+
     values = {**model_defaults(preset), **LUENBERGER_TUNED.get(preset, {}), **options}
     cfg = override(LuenbergerConfig(), values, "luenberger")
     cfg.check("luenberger")
@@ -75,12 +86,16 @@ def luenberger_config(preset: str = "rig", **options: Any) -> LuenbergerConfig:
 def kalman(*, preset: str = "rig", model: str | None = None,
            **options: Any) -> KalmanEstimator:
     """Factory of ``kalman``; ``model`` may name a YAML file of KalmanConfig fields."""
+    from twomass_estimators.observers.kalman import KalmanEstimator
+
     return KalmanEstimator(kalman_config(preset, **_options("kalman", model, options)))
 
 
 def kalman_adaptive(*, preset: str = "rig", model: str | None = None,
                     **options: Any) -> KalmanAdaptiveEstimator:
     """Factory of ``kalman_adaptive``; ``model`` may name a YAML file of its config fields."""
+    from twomass_estimators.observers.kalman_adaptive import KalmanAdaptiveEstimator
+
     return KalmanAdaptiveEstimator(
         kalman_adaptive_config(preset, **_options("kalman_adaptive", model, options)))
 
@@ -88,6 +103,8 @@ def kalman_adaptive(*, preset: str = "rig", model: str | None = None,
 def luenberger(*, preset: str = "rig", model: str | None = None,
                **options: Any) -> LuenbergerEstimator:
     """Factory of ``luenberger``; ``model`` may name a YAML file of LuenbergerConfig fields."""
+    from twomass_estimators.observers.luenberger import LuenbergerEstimator
+
     return LuenbergerEstimator(
         luenberger_config(preset, **_options("luenberger", model, options)))
 
