@@ -4,16 +4,24 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from twomass_estimators.neural import modelfile
 from twomass_estimators.neural.dataset import load_runs
+from twomass_estimators.neural.modelfile import NeuralModel
 from twomass_estimators.neural.shipped import recipes
+from twomass_estimators.neural.train import train
 from twomass_sim import simulate
 from twomass_sim.cluster import Engine, Task
 from twomass_sim.runconfig import resolve
-from twomass_sim.trainall import _finish, make_network, network_tasks, without_clock
+from twomass_sim.trainall import _finish, network_tasks, without_clock
+
+
+def _in_one_loop(name: str, cfg: Any, runs: Any, test_run: Any) -> NeuralModel:
+    """A network as ``twomass train`` makes it, every restart in one loop."""
+    return _finish(train(runs, cfg), "rig", name, test_run)
 
 
 def _bag(out: Path, scenario: str, duration: float) -> Path:
@@ -40,8 +48,7 @@ def test_networks_are_the_same_bytes_on_one_process_and_two_workers(tmp_path: Pa
     for r, t in todo:
         cfg = r.config(t, restarts=2)
         cfg = dataclasses.replace(cfg, lm=dataclasses.replace(cfg.lm, epochs=15))
-        whole.append(Task(f"{r.name} {t}", make_network,
-                          ("rig", r.name, cfg, runs, test_run, 1, True)))
+        whole.append(Task(f"{r.name} {t}", _in_one_loop, (r.name, cfg, runs, test_run)))
         split += network_tasks(f"{r.name} {t}", cfg, runs, 1, _finish,
                                ("rig", r.name, test_run), len(split))
         models.append(len(split) - 1)

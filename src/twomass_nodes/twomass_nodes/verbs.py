@@ -79,7 +79,6 @@ class Starting:
     def __init__(self, name: str, model: str | None) -> None:
         from twomass_nodes import locks, manage
 
-        self.name = name
         self.model = check_start(name, model)
         self.lock = locks.estimator_lock(os.environ.get("ROS_DOMAIN_ID", "0"), name)
         self.log = Path(tempfile.gettempdir()) / f"twomass-estimator-{name}-{os.getpid()}.log"

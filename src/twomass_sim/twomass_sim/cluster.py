@@ -99,7 +99,8 @@ class Engine:
         self.scheduler = scheduler
         # Modules a local worker imports as it starts: started early (``start``), the
         # workers import torch and the task code while the caller still imports its own,
-        # not after the first task arrived (3-4 s of a 20 s train-all on two workers).
+        # not after the first task arrived (train-all's first task started 4.2 s in on
+        # two workers with it, 5.5 s without).
         self.preload = tuple(preload)
         self._client: Any = None
         self._cluster: Any = None
@@ -216,21 +217,19 @@ class Engine:
                    disable=None)
         try:
             if self.in_process:
-                return self._run_here(tasks, bar, on_result, self.times)
+                return self._run_here(tasks, bar, on_result)
             return self._run_dask(tasks, bar, on_result)
         finally:
             bar.close()
 
-    @staticmethod
-    def _run_here(tasks: Sequence[Task], bar: Any,
-                  on_result: Callable[[int, Any], None] | None,
-                  times: list[tuple[str, float]]) -> list[Any]:
+    def _run_here(self, tasks: Sequence[Task], bar: Any,
+                  on_result: Callable[[int, Any], None] | None) -> list[Any]:
         out: list[Any] = []
         for i, t in enumerate(tasks):
             try:
                 t0 = time.perf_counter()
                 res = t.fn(*(out[a.index] if isinstance(a, After) else a for a in t.args))
-                times.append((t.name, time.perf_counter() - t0))
+                self.times.append((t.name, time.perf_counter() - t0))
             except (KeyboardInterrupt, SystemExit):
                 raise
             except Exception as exc:

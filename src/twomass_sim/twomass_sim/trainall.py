@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,7 @@ from twomass_estimators.evaluation.metrics import eq12
 from twomass_estimators.neural import modelfile
 from twomass_estimators.neural.dataset import RunArrays, load_runs
 from twomass_estimators.neural.modelfile import NeuralModel
-from twomass_estimators.neural.progress import prune_one, train_one
+from twomass_estimators.neural.progress import prune_one
 from twomass_estimators.neural.prune import PruneConfig
 from twomass_estimators.neural.register import MODELS_DIR
 from twomass_estimators.neural.shipped import (
@@ -39,13 +39,19 @@ from twomass_estimators.neural.shipped import (
     robust_recipes,
 )
 from twomass_estimators.neural.threads import set_threads
-from twomass_estimators.neural.train import Prepared, assemble, prepare, restart
+from twomass_estimators.neural.train import (
+    Prepared,
+    assemble,
+    prepare,
+    restart,
+    restarts_of,
+)
 from twomass_sim import simulate
 from twomass_sim.cluster import After, Engine, Task
 from twomass_sim.runconfig import resolve
 
-__all__ = ["assemble_network", "finish_robust", "make_network", "network_tasks",
-           "prepare_network", "prune_network", "restart_network", "robust_assignments",
+__all__ = ["assemble_network", "finish_robust", "network_tasks", "prune_network",
+           "restart_network", "robust_assignments", "run_networks",
            "save_randomised_set", "simulate_bag", "train_all", "train_robust",
            "without_clock"]
 
@@ -65,19 +71,6 @@ def simulate_bag(scenario: str, preset: str, out: Path,
 def _test_metrics(model: NeuralModel, test_run: RunArrays) -> dict[str, float]:
     X = model.design.features(test_run.w1, test_run.me)
     return eq12(test_run.target(model.target), model.predict(X))
-
-
-def make_network(preset: str, name: str, cfg: Any, runs: Any, test_run: Any,
-                 threads: int, quiet: bool) -> NeuralModel:
-    """One network of a preset's set as one task: trained, with its test metrics."""
-    set_threads(threads)
-    model = train_one(runs, cfg, quiet=quiet)
-    return _finish(model, preset, name, test_run)
-
-
-def prepare_network(runs: Any, cfg: Any) -> Prepared:
-    """A network's training problem as one task (dataset, normalisation, linear fit)."""
-    return prepare(runs, cfg)
 
 
 def restart_network(prep: Prepared, r: int, threads: int) -> Any:
@@ -104,14 +97,28 @@ def network_tasks(name: str, cfg: Any, runs: Any, threads: int,
     last picks the best and finishes it; its result is the model. The model is the
     same bytes as ``train`` makes in one loop.
     """
-    prep = Task(f"{name} data", prepare_network, (runs, cfg))
-    n = 0 if cfg.arch == "linear" else cfg.lm.restarts
+    prep = Task(f"{name} data", prepare, (runs, cfg))
+    n = restarts_of(cfg)
     tasks = [prep] + [Task(f"{name} restart {r}", restart_network, (After(first), r, threads))
                       for r in range(n)]
     tasks.append(Task(name, assemble_network,
                       (finish, finish_args, threads, After(first),
                        *(After(first + 1 + r) for r in range(n)))))
     return tasks
+
+
+def run_networks(engine: Engine, label: str, runs: Any, threads: int,
+                 finish: Callable[..., NeuralModel],
+                 jobs: Sequence[tuple[str, Any, tuple[Any, ...]]]) -> list[NeuralModel]:
+    """Train each ``(name, cfg, finish_args)`` of ``jobs`` on ``runs`` in one batch of
+    ``engine`` (``network_tasks``); the models in the order of ``jobs``."""
+    tasks: list[Task] = []
+    at = []
+    for name, cfg, finish_args in jobs:
+        tasks += network_tasks(name, cfg, runs, threads, finish, finish_args, len(tasks))
+        at.append(len(tasks) - 1)
+    results = engine.run(tasks, label)
+    return [results[i] for i in at]
 
 
 def prune_network(preset: str, name: str, model: NeuralModel, runs: Any, test_run: Any,
@@ -240,15 +247,10 @@ def train_robust(*, work: Path, models: Path | None = None, restarts: int | None
     engine = engine or Engine()
     mine = [(r, t) for r in robust_recipes() if names is None or r.name in names
             for t in targets]
-    tasks: list[Task] = []
-    at = []
-    for r, t in mine:
-        tasks += network_tasks(f"{ROBUST} {r.name} {t}", r.config(t, restarts), data,
-                               threads, finish_robust, (r.name, test_runs, plants, seed),
-                               len(tasks))
-        at.append(len(tasks) - 1)
-    results = engine.run(tasks, f"train {ROBUST}")
-    save_randomised_set(root / ROBUST, mine, [results[i] for i in at])
+    jobs = [(f"{ROBUST} {r.name} {t}", r.config(t, restarts), (r.name, test_runs, plants, seed))
+            for r, t in mine]
+    save_randomised_set(root / ROBUST, mine, run_networks(
+        engine, f"train {ROBUST}", data, threads, finish_robust, jobs))
 
 
 def save_randomised_set(folder: Path, made: list[tuple[Any, str]],

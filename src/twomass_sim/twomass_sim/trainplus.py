@@ -32,8 +32,8 @@ from twomass_estimators.neural.shipped import (
 from twomass_sim.cluster import Engine, Task
 from twomass_sim.trainall import (
     _test_metrics,
-    network_tasks,
     robust_assignments,
+    run_networks,
     save_randomised_set,
     simulate_bag,
 )
@@ -78,14 +78,10 @@ def train_plus(*, work: Path, models: Path | None = None, restarts: int | None =
         print(f"{PLUS} training run {i}: profile seed {PLUS_SEED + i}, "
               f"{drawn or 'nominal rig'}", flush=True)
     mine = [(r, t) for r in plus_recipes() for t in targets]
-    tasks: list[Task] = []
-    at = []
-    for r, t in mine:
-        tasks += network_tasks(f"{PLUS} {r.name} {t}", r.config(t, restarts), data,
-                               threads, finish_plus, (r.name, test_runs, plants), len(tasks))
-        at.append(len(tasks) - 1)
-    results = engine.run(tasks, f"train {PLUS}")
-    save_randomised_set(root / PLUS, mine, [results[i] for i in at])
+    jobs = [(f"{PLUS} {r.name} {t}", r.config(t, restarts), (r.name, test_runs, plants))
+            for r, t in mine]
+    save_randomised_set(root / PLUS, mine, run_networks(
+        engine, f"train {PLUS}", data, threads, finish_plus, jobs))
 
 
 def finish_plus(model: NeuralModel, name: str, test_runs: dict[str, Any],

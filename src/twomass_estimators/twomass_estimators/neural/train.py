@@ -204,9 +204,9 @@ def prepare(runs: Sequence[RunArrays], cfg: TrainConfig, *,
     return Prepared(cfg, ds, norm, spec, Xn, yn, fit_linear(Xn[ds.train], yn[ds.train]))
 
 
-def restarts_of(prep: Prepared) -> int:
-    """How many restarts ``prep`` needs (none for the linear model)."""
-    return 0 if prep.cfg.arch == "linear" else prep.cfg.lm.restarts
+def restarts_of(cfg: TrainConfig) -> int:
+    """How many restarts the network of ``cfg`` needs (none for the linear model)."""
+    return 0 if cfg.arch == "linear" else cfg.lm.restarts
 
 
 def restart(prep: Prepared, r: int) -> LMResult:
@@ -224,10 +224,9 @@ def restart(prep: Prepared, r: int) -> LMResult:
             return spec.init_linear(np.random.default_rng(k), prep.lin)
         return spec.init(np.random.default_rng(k))
 
-    res = train_restarts(spec, np.ones(spec.size, bool), prep.Xn[ds.train],
-                         prep.yn[ds.train], prep.Xn[ds.val], prep.yn[ds.val], cfg.lm,
-                         init=init, only=r)
-    return res
+    return train_restarts(spec, np.ones(spec.size, bool), prep.Xn[ds.train],
+                          prep.yn[ds.train], prep.Xn[ds.val], prep.yn[ds.val], cfg.lm,
+                          init=init, only=r)
 
 
 def assemble(prep: Prepared, results: Sequence[LMResult],
@@ -235,8 +234,8 @@ def assemble(prep: Prepared, results: Sequence[LMResult],
     """The model of ``prep`` from its restarts' ``results`` (in restart order): the best
     on validation, then the reweighted rounds of loss mae; ``seconds`` of training."""
     cfg, ds, spec = prep.cfg, prep.ds, prep.spec
-    if len(results) != restarts_of(prep):
-        raise ValueError(f"{len(results)} restart results: expected {restarts_of(prep)}")
+    if len(results) != restarts_of(cfg):
+        raise ValueError(f"{len(results)} restart results: expected {restarts_of(cfg)}")
     t0 = time.perf_counter()
     info: dict[str, Any] = {}
     if cfg.arch == "linear":
@@ -264,7 +263,7 @@ def train(runs: Sequence[RunArrays], cfg: TrainConfig, *, val_runs: Sequence[Run
     prep = prepare(runs, cfg, val_runs=val_runs)
     t0 = time.perf_counter()
     results = []
-    for r in range(restarts_of(prep)):
+    for r in range(restarts_of(cfg)):
         res = restart(prep, r)
         if progress is not None:
             progress(r, res)
