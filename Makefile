@@ -69,9 +69,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests bench tools
 	$(BIN)/mypy src
 
-# The suite in two phases (tests/conftest.py): the modules without graphs on two workers,
-# one per core; then the README's run and the modules that start graphs, one at a time
-# (two graphs at once made real-time waits and discovery rounds run out).
+# The suite in three phases (tests/conftest.py): the modules without graphs on two
+# workers, one per core; the README's run and the modules that start graphs, on two
+# workers too (a graph test mostly waits on its processes); then the real-time modules
+# that must have the machine to themselves, one at a time.
 WORKERS ?= -n 2 --dist loadfile
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
@@ -84,7 +85,8 @@ NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AV
 test: lint
 	@$(COMPILE_SRC)
 	TWOMASS_TEST_PHASE=parallel $(BIN)/python -m pytest $(WORKERS)
-	TWOMASS_TEST_PHASE=graphs $(BIN)/python -m pytest
+	TWOMASS_TEST_PHASE=graphs $(BIN)/python -m pytest $(WORKERS)
+	TWOMASS_TEST_PHASE=alone $(BIN)/python -m pytest || [ $$? -eq 5 ]
 	$(NO_AVX512) $(PINNED) || [ $$? -eq 5 ]
 	$(NO_AVX2) $(PINNED) || [ $$? -eq 5 ]
 

@@ -65,16 +65,24 @@ def _rank(item: pytest.Item) -> int:
                     len(SLOW_FIRST))
 
 
-# `make test` runs the suite in two phases (docs/development.md): "parallel", the
-# modules without graphs on two workers; "graphs", the modules that
-# start graphs one after the other, so that no two graphs share the two cores (beside
-# each other, their real-time waits and discovery rounds ran out: one to three tests
-# failed in each of five full runs this way). Unset: everything.
+# `make test` runs the suite in three phases (docs/development.md): "parallel", the
+# modules without graphs on two workers, one per core (they compute: training,
+# simulation); "graphs", the modules that start graphs, on three workers (a graph test
+# mostly waits on its processes and on DDS: two at once each took about 10 % longer than
+# alone); "alone", the real-time modules whose verdict depends on the loop keeping its
+# period, one after the other on an otherwise idle machine (beside another graph, the
+# stopped-plant run's fed-back Kalman filter once drove the torque to its limit).
+# Unset: everything.
 PHASE_ENV = "TWOMASS_TEST_PHASE"
+PHASES = ("parallel", "graphs", "alone")
+ALONE = ("tests/integration/test_missed_samples.py",)
 
 
-def _starts_graphs(item: pytest.Item) -> bool:
-    return item.nodeid.startswith(GRAPHS)
+def _phase(item: pytest.Item) -> str:
+    node = item.nodeid
+    if node.startswith(ALONE):
+        return "alone"
+    return "graphs" if node.startswith(GRAPHS) else "parallel"
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -82,13 +90,21 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     the phase's tests where TWOMASS_TEST_PHASE names one."""
     items.sort(key=_rank)  # stable: the rest keeps its order
     phase = os.environ.get(PHASE_ENV, "")
-    if phase not in ("", "parallel", "graphs"):
-        raise pytest.UsageError(f"{PHASE_ENV}={phase!r}: expected parallel or graphs")
+    if phase and phase not in PHASES:
+        raise pytest.UsageError(f"{PHASE_ENV}={phase!r}: expected one of {', '.join(PHASES)}")
     if phase:
-        keep = [i for i in items if _starts_graphs(i) == (phase == "graphs")]
-        gone = [i for i in items if _starts_graphs(i) != (phase == "graphs")]
+        keep = [i for i in items if _phase(i) == phase]
+        gone = [i for i in items if _phase(i) != phase]
         config.hook.pytest_deselected(items=gone)
         items[:] = keep
+
+
+@pytest.fixture(autouse=True)
+def _own_domain(ros_domain: int) -> int:
+    """Every test on a DDS domain of its own, also one that only expects a refusal: a
+    ``twomass launch`` refused for its input still looks for another run on its domain
+    first, and on the domain of the whole suite it met another worker's."""
+    return ros_domain
 
 
 @pytest.fixture

@@ -6,8 +6,6 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
 from twomass_cli.examples import example
 from twomass_common.errors import ConfigError
 
@@ -16,6 +14,8 @@ __all__ = ["register"]
 
 def _summary(bag: Path) -> None:
     """Print eq. 12 errors of every estimator and the drive's tracking; draw the run."""
+    import numpy as np
+
     from twomass_bags.bagio import read_run, sample_table
     from twomass_estimators.evaluation.metrics import eq12
     from twomass_sim.plotting import plot_run

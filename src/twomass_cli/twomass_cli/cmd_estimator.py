@@ -44,14 +44,17 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _start(args: argparse.Namespace) -> int:
-    from twomass_nodes import verbs
+    from twomass_nodes.prestart import Starting, parse_params
 
-    params = verbs.parse_params(args.param)
-    # Refused at once, before the session; else its process imports while the session
-    # finds the run.
-    with verbs.Starting(args.name, args.model) as starting, _session() as (node, ex):
-        print(verbs.start(node, ex, args.name, params=params, timeout=args.timeout,
-                          starting=starting))
+    params = parse_params(args.param)
+    # Refused at once, before the session; else its process imports while this one
+    # imports its own ROS code and finds the run.
+    with Starting(args.name, args.model) as starting:
+        from twomass_nodes import verbs
+
+        with _session() as (node, ex):
+            print(verbs.start(node, ex, args.name, params=params, timeout=args.timeout,
+                              starting=starting))
     return 0
 
 
@@ -65,8 +68,9 @@ def _stop(args: argparse.Namespace) -> int:
 
 def _reload(args: argparse.Namespace) -> int:
     from twomass_nodes import verbs
+    from twomass_nodes.prestart import check_model
 
-    verbs.check_model(args.model)  # before the session: refused at once
+    check_model(args.model)  # before the session: refused at once
     with _session() as (node, ex):
         print(verbs.reload(node, ex, args.name, args.model))
     return 0

@@ -76,7 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if _needs_ros(args):
-            from twomass_nodes.session import check_environment
+            from twomass_common.environment import check_environment
 
             check_environment()
         return int(args.func(args) or 0)

@@ -51,8 +51,8 @@ from twomass_estimators.base import Estimator, Stepper
 from twomass_nodes import locks
 from twomass_nodes.executor import run_node
 from twomass_nodes.join import SampleJoin, Values
-from twomass_nodes.manage import PREWARM
 from twomass_nodes.params import ConfigParameters, declare_value
+from twomass_nodes.prestart import PREWARM
 from twomass_nodes.sample_node import SampleNode
 from twomass_nodes.wire import JointStateReader
 
@@ -365,7 +365,7 @@ TRANSITIONS = {"configure": Transition.TRANSITION_CONFIGURE,
 
 def _prewarmed(name: str) -> list[str] | None:
     """``twomass-estimator --prewarm NAME``: import NAME's code, then read the node's
-    arguments, one JSON line, from stdin (``manage.spawn_estimator``); None at EOF."""
+    arguments, one JSON line, from stdin (``prestart.spawn_estimator``); None at EOF."""
     with contextlib.suppress(Exception):  # the node reports it, with its arguments
         registry.preload(name)
     line = sys.stdin.readline()

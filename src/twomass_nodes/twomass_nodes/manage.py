@@ -11,10 +11,8 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from lifecycle_msgs.msg import Transition
@@ -30,12 +28,11 @@ from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_nodes.executor import spin_until
 from twomass_nodes.paramclient import get_parameters, set_parameter
+from twomass_nodes.prestart import node_name_of
 from twomass_nodes.qos import LATCHED_QOS, SAMPLE_DEPTH
 
 __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "find",
-           "hand_arguments", "node_arguments", "node_name_of", "restore_priority", "run_info",
-           "spawn_estimator", "use",
-           "wait_for_estimate"]
+           "node_name_of", "run_info", "use", "wait_for_estimate"]
 
 SERVICE_WAIT = 5.0  # s for a node's services to appear and answer
 USE_SETTLE = 0.3  # s `use` watches the commands after the switch for a fall-back
@@ -49,9 +46,6 @@ DISCOVERY_MAX = 5.0  # s
 # s a listing waits for an estimator it knows runs: better late than a list without it
 # (5 s ran out behind a busy suite).
 EXPECTED_WAIT = 15.0
-STARTUP_NICE = 10  # niceness of a started node until its first estimate
-# The estimator process started ahead of its arguments (``spawn_estimator``).
-PREWARM = "--prewarm"
 
 
 @dataclass
@@ -72,11 +66,6 @@ class EstimatorInfo:
         return {"name": self.name, "node": self.node, "implementation": self.implementation,
                 "state": self.state, "model": self.model, "samples": self.samples,
                 "fed_back": self.fed_back}
-
-
-def node_name_of(name: str) -> str:
-    """Node name of estimator ``name`` in a graph (the graph files' estimator_{estimator})."""
-    return f"estimator_{name}"
 
 
 def _fqn(name: str, ns: str) -> str:
@@ -294,66 +283,6 @@ def run_info(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> dict[st
                           f"{timeout:g} s): start one with 'twomass launch --keep-running'")
     info = json.loads(got[-1])
     return info if isinstance(info, dict) else {}
-
-
-def spawn_estimator(name: str, log: Path, lock: int | None = None) -> subprocess.Popen[bytes]:
-    """Start the process of estimator ``name`` ahead of its arguments, detached.
-
-    It imports the estimator's code (filterpy and scipy for a Kalman filter: most of its
-    start-up) while the caller still looks for the run; ``hand_arguments`` then gives it
-    the node's arguments, and closing its stdin without them ends it quietly. ``lock``
-    (``locks.estimator_lock``) goes to the process, which holds it while it lives.
-    """
-    argv = [str(Path(sys.executable).parent / "twomass-estimator"), PREWARM, name]
-    fh = open(log, "wb")  # noqa: SIM115  (the child keeps it)
-    try:
-        # Its imports and set-up would take CPU from the running loop: they run at a low
-        # priority, and the caller restores it once the node is up (restore_priority).
-        return subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
-                                stdin=subprocess.PIPE, start_new_session=True,
-                                pass_fds=() if lock is None else (lock,),
-                                preexec_fn=lambda: os.nice(STARTUP_NICE))
-    finally:
-        fh.close()
-
-
-def node_arguments(name: str, info: dict[str, Any], *, model: str | None,
-                   params: list[tuple[str, str]]) -> list[str]:
-    """The ROS arguments of estimator ``name``'s node in the run described by ``info``."""
-    mode = str(info.get("mode", "lockstep"))
-    plant = info.get("plant") or {}
-    values: list[tuple[str, str]] = [
-        ("estimator", name), ("preset", str(info.get("preset", "rig"))),
-        ("mode", mode), ("use_sim_time", "true" if mode == "lockstep" else "false"),
-        ("follow_run", "true"), ("Ts", repr(float(plant.get("Ts", 0.001))))]
-    if model:
-        values.append(("model", model))
-    values += params
-    argv = ["--ros-args", "-r", f"__node:={node_name_of(name)}"]
-    for key, value in values:
-        argv += ["-p", f"{key}:={value}"]
-    return argv
-
-
-def hand_arguments(proc: subprocess.Popen[bytes], argv: list[str] | None) -> None:
-    """Give a spawned estimator process its node's arguments (None: end it instead)."""
-    assert proc.stdin is not None
-    try:
-        if argv is not None:
-            proc.stdin.write((json.dumps(argv) + "\n").encode())
-        proc.stdin.close()
-    except BrokenPipeError:
-        pass  # it ended already: the caller sees it end and reads why from its log
-
-
-def restore_priority(proc: subprocess.Popen[bytes]) -> None:
-    """Give a started node its normal priority back (where the system allows it)."""
-    try:
-        os.setpriority(os.PRIO_PROCESS, proc.pid, 0)
-        for tid in os.listdir(f"/proc/{proc.pid}/task"):
-            os.setpriority(os.PRIO_PROCESS, int(tid), 0)
-    except OSError:
-        pass  # not permitted (not root): it keeps running at the lower priority
 
 
 def wait_for_estimate(node: Node, ex: Executor, name: str, proc: subprocess.Popen[bytes] | None,

@@ -13,32 +13,11 @@ from rclpy.node import Node
 
 from twomass_nodes.executor import make_executor, spin_until
 
-__all__ = ["CLI_NODE_PREFIX", "MAX_DOMAIN_ID", "check_environment", "graph_view",
-           "services_view", "session"]
+__all__ = ["CLI_NODE_PREFIX", "graph_view", "services_view", "session"]
 
 CLI_NODE_PREFIX = "twomass_cli_"
 SETTLE_STILL = 1.0  # s without news that count as "discovery has settled"
 SETTLE_MAX = 8.0  # s at most spent waiting for that
-MAX_DOMAIN_ID = 232  # the highest domain whose DDS ports fit in 16 bits (Fast DDS)
-
-
-def check_environment(env: dict[str, str] | None = None) -> None:
-    """Refuse, in one line, what would make ``rclpy.init`` fail with a banner or worse.
-
-    ``ROS_DOMAIN_ID`` must be an integer from 0 to 232; and the ROS logging needs a
-    folder: ``ROS_LOG_DIR``, ``ROS_HOME`` or ``HOME``.
-    """
-    from twomass_common.errors import ConfigError
-    from twomass_common.loading import shorten
-
-    env = dict(os.environ) if env is None else env
-    dom = env.get("ROS_DOMAIN_ID", "0")
-    if not (dom.isascii() and dom.isdigit() and int(dom) <= MAX_DOMAIN_ID):
-        raise ConfigError(f"ROS_DOMAIN_ID={shorten(dom)}: expected an integer from 0 to "
-                          f"{MAX_DOMAIN_ID}")
-    if not any(env.get(k) for k in ("ROS_LOG_DIR", "ROS_HOME", "HOME")):
-        raise ConfigError("HOME is not set: ROS keeps its logs under $HOME/.ros (expected "
-                          "HOME, or ROS_LOG_DIR naming a folder for them)")
 
 
 def graph_view(node: Node) -> tuple[Any, ...]:

@@ -8,8 +8,6 @@ returns the line the CLI prints and raises ConfigError with the reason for a ref
 from __future__ import annotations
 
 import os
-import subprocess
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,102 +16,14 @@ from rclpy.executors import Executor
 from rclpy.node import Node
 
 from twomass_common.errors import ConfigError
+from twomass_nodes import prestart
+from twomass_nodes.prestart import Starting, check_model, end_process
 
-__all__ = ["Starting", "check_model", "check_start", "parse_params", "reload", "start", "stop",
-           "use"]
+__all__ = ["reload", "start", "stop", "use"]
 
 START_TIMEOUT = 20.0  # s to wait for a started estimator's first estimate
 USE_TIMEOUT = 20.0  # s to wait for the first command that uses a new source
 STOP_WAIT = 10.0  # s for a stopped estimator's process to end
-
-
-def parse_params(items: Sequence[str]) -> list[tuple[str, str]]:
-    """``KEY:=VALUE`` items (``-p`` of ``estimator start``) as (key, value text) pairs."""
-    out = []
-    for item in items:
-        key, sep, value = item.partition(":=")
-        if not sep or not key:
-            raise ConfigError(f"-p {item!r}: expected KEY:=VALUE")
-        out.append((key, value))
-    return out
-
-
-def _end(proc: subprocess.Popen[bytes]) -> None:
-    """Stop a started estimator process: SIGTERM, then SIGKILL after 3 s."""
-    proc.terminate()
-    try:
-        proc.wait(3.0)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-
-
-def check_start(name: str, model: str | None) -> str | None:
-    """Refuse an unknown estimator or a missing model before any ROS work; the model's path."""
-    from twomass_estimators import registry
-
-    if name not in registry.available():
-        raise ConfigError(f"unknown estimator {name!r} (expected one of: "
-                          f"{', '.join(registry.available())})")
-    return check_model(model) if model else None
-
-
-def check_model(model: str) -> str:
-    """The absolute path of an existing model file or folder; else a ConfigError."""
-    path = Path(model).resolve()
-    if not path.exists():
-        raise ConfigError(f"model '{model}' not found (expected a model file or folder)")
-    return str(path)
-
-
-class Starting:
-    """The process of an estimator being started, spawned before the ROS session that
-    finds the run: it imports its code meanwhile (``manage.spawn_estimator``).
-
-    Refuses an unknown estimator, a missing model or a name this machine runs already at
-    once, before any ROS work. As a context manager: left before ``start`` handed the
-    process its run, the process ends; either way this side's lock is released (the
-    process holds its own copy while it lives).
-    """
-
-    def __init__(self, name: str, model: str | None) -> None:
-        from twomass_nodes import locks, manage
-
-        self.model = check_start(name, model)
-        self.lock = locks.estimator_lock(os.environ.get("ROS_DOMAIN_ID", "0"), name)
-        self.log = Path(tempfile.gettempdir()) / f"twomass-estimator-{name}-{os.getpid()}.log"
-        self.handed = False
-        self.t0 = time.monotonic()
-        try:
-            self.proc = manage.spawn_estimator(name, self.log, self.lock)
-        except BaseException:
-            self._release()
-            raise
-
-    def __enter__(self) -> Starting:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def _release(self) -> None:
-        if self.lock is not None:
-            os.close(self.lock)
-            self.lock = None
-
-    def close(self) -> None:
-        """End the process unless it was handed its run; release this side's lock."""
-        from twomass_nodes import manage
-
-        if not self.handed:
-            manage.hand_arguments(self.proc, None)  # at EOF it ends by itself
-            try:
-                self.proc.wait(3.0)
-            except subprocess.TimeoutExpired:
-                _end(self.proc)
-            self.log.unlink(missing_ok=True)
-            self.handed = True
-        self._release()
 
 
 def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
@@ -136,16 +46,16 @@ def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
                               f"'twomass estimator reload {name} --model FILE' "
                               "replaces its model")
         proc, log = starting.proc, starting.log
-        manage.hand_arguments(proc, manage.node_arguments(
+        prestart.hand_arguments(proc, prestart.node_arguments(
             name, info, model=starting.model, params=list(params)))
         starting.handed = True
         try:
             stamp = manage.wait_for_estimate(node, ex, name, proc, timeout)
         except BaseException:  # a timeout, Ctrl-C: nothing half-started stays running
-            _end(proc)
+            end_process(proc)
             raise
         finally:
-            manage.restore_priority(proc)
+            prestart.restore_priority(proc)
     finally:
         if own:
             starting.close()

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from twomass_common.environment import check_environment
 from twomass_common.errors import ConfigError
-from twomass_nodes.session import check_environment
 
 
 @pytest.mark.parametrize("dom", ["abc", "300", "-1", "", "٣"])

@@ -9,24 +9,24 @@ from pathlib import Path
 import pytest
 
 from twomass_common.errors import ConfigError
-from twomass_nodes import locks, manage, verbs
+from twomass_nodes import locks, prestart
 
 
 def test_a_spawned_estimator_without_arguments_ends_quietly(tmp_path: Path) -> None:
     """Closing its stdin before its run is known (no run, a refusal) ends it, code 0,
     having imported its code and started no node."""
     log = tmp_path / "log"
-    proc = manage.spawn_estimator("kalman", log)
+    proc = prestart.spawn_estimator("kalman", log)
     time.sleep(0.2)
     assert proc.poll() is None  # importing, then waiting for its arguments
-    manage.hand_arguments(proc, None)
+    prestart.hand_arguments(proc, None)
     assert proc.wait(30) == 0
     assert log.read_text() == ""
 
 
 def test_node_arguments_carry_the_run() -> None:
     """Mode, preset and period come from the run's info; the node is named after it."""
-    argv = manage.node_arguments("kalman", {"mode": "realtime", "preset": "clean",
+    argv = prestart.node_arguments("kalman", {"mode": "realtime", "preset": "clean",
                                             "plant": {"Ts": 0.002}},
                                  model=None, params=[("q_mL", "1e-3")])
     assert argv[:3] == ["--ros-args", "-r", "__node:=estimator_kalman"]
@@ -41,10 +41,10 @@ def test_a_start_left_before_its_run_ends_its_process_and_frees_the_name(
     """``Starting`` left unhanded (the session found no run): the process ends, the log
     goes, and the name can be started again at once."""
     monkeypatch.setenv("ROS_DOMAIN_ID", "231")
-    with verbs.Starting("luenberger", None) as starting:
+    with prestart.Starting("luenberger", None) as starting:
         proc, log = starting.proc, starting.log
         with pytest.raises(ConfigError, match="runs already"):
-            verbs.Starting("luenberger", None)
+            prestart.Starting("luenberger", None)
     assert proc.returncode == 0
     assert not log.exists()
     fd = locks.estimator_lock("231", "luenberger")
@@ -55,4 +55,4 @@ def test_a_start_left_before_its_run_ends_its_process_and_frees_the_name(
 def test_an_unknown_estimator_is_refused_before_any_process() -> None:
     """One line naming the known ones."""
     with pytest.raises(ConfigError, match="unknown estimator 'nosuch'"):
-        verbs.Starting("nosuch", None)
+        prestart.Starting("nosuch", None)
