@@ -14,11 +14,15 @@ DISCOVERY = 0.5  # s of discovery before looking at the graph (participants anno
 
 
 @contextmanager
-def _session(settle: bool = False) -> Iterator[tuple[Any, Any]]:
-    """A short-lived node of this process (``settle``: until the services are still)."""
+def _session(settle: bool = False, wait: float = DISCOVERY) -> Iterator[tuple[Any, Any]]:
+    """A short-lived node of this process (``settle``: until the services are still).
+
+    ``wait=0``: a verb aimed at one node (stop, reload) waits for that node itself. (``use``
+    waits: its watch of the commands must have matched the controller before the switch.)
+    """
     from twomass_nodes.session import services_view, session
 
-    with session(DISCOVERY, settle=services_view if settle else None) as (node, ex):
+    with session(wait, settle=services_view if settle else None) as (node, ex):
         yield node, ex
 
 
@@ -61,7 +65,7 @@ def _start(args: argparse.Namespace) -> int:
 def _stop(args: argparse.Namespace) -> int:
     from twomass_nodes import verbs
 
-    with _session() as (node, ex):
+    with _session(wait=0.0) as (node, ex):
         print(verbs.stop(node, ex, args.name))
     return 0
 
@@ -71,7 +75,7 @@ def _reload(args: argparse.Namespace) -> int:
     from twomass_nodes.prestart import check_model
 
     check_model(args.model)  # before the session: refused at once
-    with _session() as (node, ex):
+    with _session(wait=0.0) as (node, ex):
         print(verbs.reload(node, ex, args.name, args.model))
     return 0
 

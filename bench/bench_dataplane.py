@@ -1,0 +1,192 @@
+"""What a compiled sample path under an rclpy node buys: a JointState ping-pong.
+
+Two processes, each an rclpy node; a sample goes A -> B -> A, 10000 round trips after
+500 of warm-up, one-way = round trip / 2. Two ways of carrying it:
+
+- ``rclpy``: a subscription callback on rclpy's executor and ``Publisher.publish``
+  of a ``sensor_msgs/JointState``, as the sample nodes do today;
+- ``compiled``: ``bench/csrc/dataplane.c``, a CPython extension that waits, takes and
+  publishes through rcl on the same rclpy node, with the GIL released while it waits.
+
+Both use the topic contract's sample QoS (reliable, keep last 1000, transient local).
+The extension is compiled here, into a temporary folder, against the headers and
+libraries the ROS wheels put into the venv. Prints one line per way: median and p99
+one-way latency in microseconds.
+
+    .venv/bin/python bench/bench_dataplane.py [--trips N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import importlib.util
+import os
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+SOURCE = HERE / "csrc" / "dataplane.c"
+WARMUP = 500
+PING, PONG = "/bench/ping", "/bench/pong"
+NAMES = ("w1", "me", "x")
+
+
+def build(out: Path) -> Path:
+    """Compile the extension against the venv's ROS headers and libraries."""
+    prefix = Path(sys.prefix)
+    includes = [f"-I{d}" for d in sorted(glob.glob(str(prefix / "include" / "*")))]
+    site = Path(sysconfig.get_path("purelib"))
+    libdirs = [str(prefix / "lib"), *sorted(glob.glob(str(site / "ros_*.libs")))]
+    so = out / f"_dataplane{sysconfig.get_config_var('EXT_SUFFIX')}"
+    cmd = ["gcc", "-O2", "-shared", "-fPIC", f"-I{sysconfig.get_path('include')}", *includes,
+           str(SOURCE), "-o", str(so), *[f"-L{d}" for d in libdirs],
+           "-Wl,--disable-new-dtags", *[f"-Wl,-rpath,{d}" for d in libdirs],
+           "-lrcl", "-lrmw", "-lrcutils", "-lrosidl_runtime_c",
+           "-lsensor_msgs__rosidl_typesupport_c", "-lsensor_msgs__rosidl_generator_c"]
+    subprocess.run(cmd, check=True)
+    return so
+
+
+def load(so: Path):  # noqa: ANN201  (a module built at run time)
+    spec = importlib.util.spec_from_file_location("_dataplane", so)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _node(name: str):  # noqa: ANN202
+    import rclpy
+
+    rclpy.init(args=[])
+    return rclpy.create_node(name)
+
+
+def pong(way: str, so: str, trips: int) -> None:
+    """Echo every ping back as a pong (the far end)."""
+    node = _node("bench_pong")
+    n = trips + WARMUP
+    if way == "compiled":
+        dp = load(Path(so))
+        rd, wr = dp.Reader(node, PING), dp.Writer(node, PONG, NAMES)
+        done = 0
+        while done < n:
+            if rd.wait(5.0):
+                got = rd.take()
+                while got is not None:
+                    wr.publish(got[0], got[1])
+                    done += 1
+                    got = rd.take()
+        time.sleep(1.0)  # let the last pong be acknowledged
+        rd.close(), wr.close()
+        return
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from twomass_nodes.qos import SAMPLE_QOS
+
+    pub = node.create_publisher(JointState, PONG, SAMPLE_QOS)
+    count = [0]
+
+    def on_ping(m: JointState) -> None:
+        pub.publish(m)
+        count[0] += 1
+
+    node.create_subscription(JointState, PING, on_ping, SAMPLE_QOS)
+    while count[0] < n:
+        rclpy.spin_once(node, timeout_sec=5.0)
+    time.sleep(1.0)
+
+
+def ping(way: str, so: Path, trips: int) -> np.ndarray:
+    """Round-trip times [s] of ``trips`` samples after the warm-up."""
+    env = dict(os.environ)
+    far = subprocess.Popen([sys.executable, __file__, "--pong", way, str(so), str(trips)],
+                           env=env)
+    node = _node("bench_ping")
+    rtt = []
+    try:
+        if way == "compiled":
+            dp = load(so)
+            rd, wr = dp.Reader(node, PONG), dp.Writer(node, PING, NAMES)
+            while node.count_subscribers(PING) < 1 or node.count_publishers(PONG) < 1:
+                time.sleep(0.05)
+            time.sleep(0.5)
+            for k in range(trips + WARMUP):
+                t0 = time.perf_counter()
+                wr.publish(k, (0.1, 0.2, 0.3))
+                while True:
+                    if not rd.wait(5.0):
+                        raise RuntimeError(f"no pong {k} within 5 s")
+                    got = rd.take()
+                    if got is not None:
+                        break
+                if k >= WARMUP:
+                    rtt.append(time.perf_counter() - t0)
+            rd.close(), wr.close()
+        else:
+            import rclpy
+            from sensor_msgs.msg import JointState
+
+            from twomass_nodes.qos import SAMPLE_QOS
+
+            pub = node.create_publisher(JointState, PING, SAMPLE_QOS)
+            got: list[int] = []
+            node.create_subscription(JointState, PONG, lambda m: got.append(1), SAMPLE_QOS)
+            while node.count_subscribers(PING) < 1 or node.count_publishers(PONG) < 1:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            time.sleep(0.5)
+            msg = JointState(name=list(NAMES), position=[0.1, 0.2, 0.3])
+            for k in range(trips + WARMUP):
+                t0 = time.perf_counter()
+                msg.header.stamp.nanosec = k
+                got.clear()
+                pub.publish(msg)
+                while not got:
+                    rclpy.spin_once(node, timeout_sec=5.0)
+                if k >= WARMUP:
+                    rtt.append(time.perf_counter() - t0)
+    finally:
+        far.wait(60)
+    return np.array(rtt)
+
+
+def main() -> None:
+    if len(sys.argv) == 5 and sys.argv[1] == "--pong":
+        pong(sys.argv[2], sys.argv[3], int(sys.argv[4]))
+        return
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trips", type=int, default=10000)
+    args = ap.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", str(180 + os.getpid() % 40))
+    with tempfile.TemporaryDirectory() as tmp:
+        so = build(Path(tmp))
+        for way in ("rclpy", "compiled"):
+            # Each way in a process of its own: one rclpy context per process.
+            out = subprocess.run([sys.executable, __file__, "--ping", way, str(so),
+                                  str(args.trips)], capture_output=True, text=True,
+                                 check=False)
+            print(out.stdout.strip() or out.stderr.strip()[-600:], flush=True)
+
+
+def _ping_main() -> None:
+    way, so, trips = sys.argv[2], Path(sys.argv[3]), int(sys.argv[4])
+    one_way = ping(way, so, trips) / 2 * 1e6
+    print(f"{way:9s} one-way median {np.median(one_way):6.1f} us, p99 "
+          f"{np.percentile(one_way, 99):6.1f} us, max {one_way.max():8.1f} us "
+          f"({trips} round trips)")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 5 and sys.argv[1] == "--ping":
+        _ping_main()
+    else:
+        main()

@@ -1,0 +1,296 @@
+/* A first compiled sample path under an rclpy node: sensor_msgs/JointState read and
+ * written through rcl directly, on the rcl node of an rclpy Node (CPython extension).
+ *
+ * The rclpy executor pays, per message, for its wait-set rebuild, its Python callbacks
+ * and the message conversion; here a reader waits in rcl_wait with the GIL released and
+ * takes a message into a preallocated C struct, and a writer fills a preallocated
+ * message and calls rcl_publish. Only (t_ns, positions) cross into Python.
+ *
+ *   Reader(node, topic, depth, transient_local)  .wait(timeout_s) -> bool
+ *                                                .take() -> (t_ns, (p0, p1, ...)) | None
+ *   Writer(node, topic, names, depth, transient_local)  .publish(t_ns, values)
+ *   both: .close() (before the rclpy node is destroyed)
+ *
+ * QoS: reliable, keep last `depth`, transient local or volatile: the topic contract's
+ * sample profiles, so these endpoints match rclpy's on the same topics.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <rcl/error_handling.h>
+#include <rcl/rcl.h>
+#include <rosidl_runtime_c/primitives_sequence_functions.h>
+#include <rosidl_runtime_c/string_functions.h>
+#include <sensor_msgs/msg/joint_state.h>
+
+/* A teardown step whose failure leaves nothing to do but go on (its error is cleared). */
+#define TEARDOWN(call) do { if ((call) != RCL_RET_OK) rcl_reset_error(); } while (0)
+
+static const rosidl_message_type_support_t *joint_state_ts(void) {
+    return ROSIDL_GET_MSG_TYPE_SUPPORT(sensor_msgs, msg, JointState);
+}
+
+/* The rcl_node_t * and rcl_context_t * of an rclpy Node (its `handle.pointer` and
+ * `context.handle.pointer`: rclpy exposes both as integers). */
+static int node_pointers(PyObject *node, rcl_node_t **n, rcl_context_t **c) {
+    PyObject *h = PyObject_GetAttrString(node, "handle");
+    PyObject *p = h ? PyObject_GetAttrString(h, "pointer") : NULL;
+    PyObject *ctx = PyObject_GetAttrString(node, "context");
+    PyObject *ch = ctx ? PyObject_GetAttrString(ctx, "handle") : NULL;
+    PyObject *cp = ch ? PyObject_GetAttrString(ch, "pointer") : NULL;
+    int ok = p && cp;
+    if (ok) {
+        *n = (rcl_node_t *)PyLong_AsVoidPtr(p);
+        *c = (rcl_context_t *)PyLong_AsVoidPtr(cp);
+        ok = !PyErr_Occurred();
+    }
+    Py_XDECREF(h); Py_XDECREF(p); Py_XDECREF(ctx); Py_XDECREF(ch); Py_XDECREF(cp);
+    return ok ? 0 : -1;
+}
+
+static rmw_qos_profile_t sample_qos(size_t depth, int transient_local) {
+    rmw_qos_profile_t q = rmw_qos_profile_default;
+    q.history = RMW_QOS_POLICY_HISTORY_KEEP_LAST;
+    q.depth = depth;
+    q.reliability = RMW_QOS_POLICY_RELIABILITY_RELIABLE;
+    q.durability = transient_local ? RMW_QOS_POLICY_DURABILITY_TRANSIENT_LOCAL
+                                   : RMW_QOS_POLICY_DURABILITY_VOLATILE;
+    return q;
+}
+
+static PyObject *rcl_failed(const char *what) {
+    PyErr_Format(PyExc_RuntimeError, "%s: %s", what, rcl_get_error_string().str);
+    rcl_reset_error();
+    return NULL;
+}
+
+/* -- Reader ---------------------------------------------------------------------- */
+
+typedef struct {
+    PyObject_HEAD
+    PyObject *owner; /* the rclpy Node: it must outlive the subscription */
+    rcl_node_t *node;
+    rcl_subscription_t sub;
+    rcl_wait_set_t ws;
+    sensor_msgs__msg__JointState msg;
+    int open;
+} Reader;
+
+static int Reader_init(Reader *self, PyObject *args, PyObject *kw) {
+    static char *names[] = {"node", "topic", "depth", "transient_local", NULL};
+    PyObject *node; const char *topic; Py_ssize_t depth = 1000; int tl = 1;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "Os|np", names, &node, &topic, &depth, &tl))
+        return -1;
+    rcl_context_t *ctx;
+    if (node_pointers(node, &self->node, &ctx) < 0) return -1;
+    self->sub = rcl_get_zero_initialized_subscription();
+    rcl_subscription_options_t o = rcl_subscription_get_default_options();
+    o.qos = sample_qos((size_t)depth, tl);
+    if (rcl_subscription_init(&self->sub, self->node, joint_state_ts(), topic, &o) != RCL_RET_OK) {
+        rcl_failed("subscription"); return -1;
+    }
+    self->ws = rcl_get_zero_initialized_wait_set();
+    if (rcl_wait_set_init(&self->ws, 1, 0, 0, 0, 0, 0, ctx, rcl_get_default_allocator())
+        != RCL_RET_OK) {
+        TEARDOWN(rcl_subscription_fini(&self->sub, self->node));
+        rcl_failed("wait set"); return -1;
+    }
+    sensor_msgs__msg__JointState__init(&self->msg);
+    Py_INCREF(node);
+    self->owner = node;
+    self->open = 1;
+    return 0;
+}
+
+static void Reader_close_impl(Reader *self) {
+    if (!self->open) return;
+    self->open = 0;
+    TEARDOWN(rcl_wait_set_fini(&self->ws));
+    TEARDOWN(rcl_subscription_fini(&self->sub, self->node));
+    sensor_msgs__msg__JointState__fini(&self->msg);
+    Py_CLEAR(self->owner);
+}
+
+static PyObject *Reader_close(Reader *self, PyObject *unused) {
+    Reader_close_impl(self);
+    Py_RETURN_NONE;
+}
+
+static void Reader_dealloc(Reader *self) {
+    Reader_close_impl(self);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+static PyObject *Reader_wait(Reader *self, PyObject *arg) {
+    double timeout = PyFloat_AsDouble(arg);
+    if (PyErr_Occurred()) return NULL;
+    if (!self->open) { PyErr_SetString(PyExc_ValueError, "reader is closed"); return NULL; }
+    rcl_ret_t ret;
+    Py_BEGIN_ALLOW_THREADS
+    ret = rcl_wait_set_clear(&self->ws);
+    if (ret == RCL_RET_OK) ret = rcl_wait_set_add_subscription(&self->ws, &self->sub, NULL);
+    if (ret == RCL_RET_OK) ret = rcl_wait(&self->ws, (int64_t)(timeout * 1e9));
+    Py_END_ALLOW_THREADS
+    if (ret == RCL_RET_TIMEOUT) Py_RETURN_FALSE;
+    if (ret != RCL_RET_OK) return rcl_failed("wait");
+    return PyBool_FromLong(self->ws.subscriptions[0] != NULL);
+}
+
+static PyObject *Reader_take(Reader *self, PyObject *unused) {
+    if (!self->open) { PyErr_SetString(PyExc_ValueError, "reader is closed"); return NULL; }
+    rmw_message_info_t info = rmw_get_zero_initialized_message_info();
+    rcl_ret_t ret = rcl_take(&self->sub, &self->msg, &info, NULL);
+    if (ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED) Py_RETURN_NONE;
+    if (ret != RCL_RET_OK) return rcl_failed("take");
+    const builtin_interfaces__msg__Time *s = &self->msg.header.stamp;
+    long long t_ns = (long long)s->sec * 1000000000LL + (long long)s->nanosec;
+    size_t n = self->msg.position.size;
+    PyObject *pos = PyTuple_New((Py_ssize_t)n);
+    if (!pos) return NULL;
+    for (size_t i = 0; i < n; i++)
+        PyTuple_SET_ITEM(pos, (Py_ssize_t)i, PyFloat_FromDouble(self->msg.position.data[i]));
+    return Py_BuildValue("(LN)", t_ns, pos);
+}
+
+static PyMethodDef Reader_methods[] = {
+    {"wait", (PyCFunction)Reader_wait, METH_O, "wait(timeout_s): a message is ready"},
+    {"take", (PyCFunction)Reader_take, METH_NOARGS, "take(): (t_ns, positions) or None"},
+    {"close", (PyCFunction)Reader_close, METH_NOARGS, "close(): before the node goes"},
+    {NULL, NULL, 0, NULL}};
+
+static PyTypeObject ReaderType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "_dataplane.Reader",
+    .tp_basicsize = sizeof(Reader),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)Reader_init,
+    .tp_dealloc = (destructor)Reader_dealloc,
+    .tp_methods = Reader_methods,
+};
+
+/* -- Writer ---------------------------------------------------------------------- */
+
+typedef struct {
+    PyObject_HEAD
+    PyObject *owner;
+    rcl_node_t *node;
+    rcl_publisher_t pub;
+    sensor_msgs__msg__JointState msg;
+    int open;
+} Writer;
+
+static int Writer_init(Writer *self, PyObject *args, PyObject *kw) {
+    static char *kws[] = {"node", "topic", "names", "depth", "transient_local", NULL};
+    PyObject *node, *names; const char *topic; Py_ssize_t depth = 1000; int tl = 1;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "OsO|np", kws, &node, &topic, &names, &depth,
+                                     &tl))
+        return -1;
+    PyObject *seq = PySequence_Fast(names, "names: a sequence of str");
+    if (!seq) return -1;
+    Py_ssize_t n = PySequence_Fast_GET_SIZE(seq);
+    rcl_context_t *ctx;
+    if (node_pointers(node, &self->node, &ctx) < 0) { Py_DECREF(seq); return -1; }
+    sensor_msgs__msg__JointState__init(&self->msg);
+    if (!rosidl_runtime_c__String__Sequence__init(&self->msg.name, (size_t)n) ||
+        !rosidl_runtime_c__double__Sequence__init(&self->msg.position, (size_t)n)) {
+        Py_DECREF(seq); PyErr_NoMemory(); return -1;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const char *s = PyUnicode_AsUTF8(PySequence_Fast_GET_ITEM(seq, i));
+        if (!s || !rosidl_runtime_c__String__assign(&self->msg.name.data[i], s)) {
+            Py_DECREF(seq);
+            sensor_msgs__msg__JointState__fini(&self->msg);
+            if (!PyErr_Occurred()) PyErr_NoMemory();
+            return -1;
+        }
+    }
+    Py_DECREF(seq);
+    self->pub = rcl_get_zero_initialized_publisher();
+    rcl_publisher_options_t o = rcl_publisher_get_default_options();
+    o.qos = sample_qos((size_t)depth, tl);
+    if (rcl_publisher_init(&self->pub, self->node, joint_state_ts(), topic, &o) != RCL_RET_OK) {
+        sensor_msgs__msg__JointState__fini(&self->msg);
+        rcl_failed("publisher"); return -1;
+    }
+    Py_INCREF(node);
+    self->owner = node;
+    self->open = 1;
+    return 0;
+}
+
+static void Writer_close_impl(Writer *self) {
+    if (!self->open) return;
+    self->open = 0;
+    TEARDOWN(rcl_publisher_fini(&self->pub, self->node));
+    sensor_msgs__msg__JointState__fini(&self->msg);
+    Py_CLEAR(self->owner);
+}
+
+static PyObject *Writer_close(Writer *self, PyObject *unused) {
+    Writer_close_impl(self);
+    Py_RETURN_NONE;
+}
+
+static void Writer_dealloc(Writer *self) {
+    Writer_close_impl(self);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+static PyObject *Writer_publish(Writer *self, PyObject *args) {
+    long long t_ns; PyObject *values;
+    if (!PyArg_ParseTuple(args, "LO", &t_ns, &values)) return NULL;
+    if (!self->open) { PyErr_SetString(PyExc_ValueError, "writer is closed"); return NULL; }
+    PyObject *seq = PySequence_Fast(values, "values: a sequence of float");
+    if (!seq) return NULL;
+    Py_ssize_t n = PySequence_Fast_GET_SIZE(seq);
+    if ((size_t)n != self->msg.position.size) {
+        Py_DECREF(seq);
+        return PyErr_Format(PyExc_ValueError, "expected %zu values, got %zd",
+                            self->msg.position.size, n);
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double v = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, i));
+        if (v == -1.0 && PyErr_Occurred()) { Py_DECREF(seq); return NULL; }
+        self->msg.position.data[i] = v;
+    }
+    Py_DECREF(seq);
+    self->msg.header.stamp.sec = (int32_t)(t_ns / 1000000000LL);
+    self->msg.header.stamp.nanosec = (uint32_t)(t_ns % 1000000000LL);
+    rcl_ret_t ret;
+    Py_BEGIN_ALLOW_THREADS
+    ret = rcl_publish(&self->pub, &self->msg, NULL);
+    Py_END_ALLOW_THREADS
+    if (ret != RCL_RET_OK) return rcl_failed("publish");
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef Writer_methods[] = {
+    {"publish", (PyCFunction)Writer_publish, METH_VARARGS, "publish(t_ns, values)"},
+    {"close", (PyCFunction)Writer_close, METH_NOARGS, "close(): before the node goes"},
+    {NULL, NULL, 0, NULL}};
+
+static PyTypeObject WriterType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "_dataplane.Writer",
+    .tp_basicsize = sizeof(Writer),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)Writer_init,
+    .tp_dealloc = (destructor)Writer_dealloc,
+    .tp_methods = Writer_methods,
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_dataplane",
+                                    "JointState through rcl under an rclpy node", -1, NULL};
+
+PyMODINIT_FUNC PyInit__dataplane(void) {
+    if (PyType_Ready(&ReaderType) < 0 || PyType_Ready(&WriterType) < 0) return NULL;
+    PyObject *m = PyModule_Create(&module);
+    if (!m) return NULL;
+    Py_INCREF(&ReaderType);
+    Py_INCREF(&WriterType);
+    PyModule_AddObject(m, "Reader", (PyObject *)&ReaderType);
+    PyModule_AddObject(m, "Writer", (PyObject *)&WriterType);
+    return m;
+}
