@@ -28,6 +28,8 @@ import sysconfig
 import tempfile
 import time
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -54,7 +56,8 @@ def build(out: Path) -> Path:
     return so
 
 
-def load(so: Path):  # noqa: ANN201  (a module built at run time)
+def load(so: Path) -> ModuleType:
+    """The extension built at ``so``."""
     spec = importlib.util.spec_from_file_location("_dataplane", so)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
@@ -62,7 +65,8 @@ def load(so: Path):  # noqa: ANN201  (a module built at run time)
     return mod
 
 
-def _node(name: str):  # noqa: ANN202
+def _node(name: str) -> Any:
+    """An rclpy node of its own context (one per process)."""
     import rclpy
 
     rclpy.init(args=[])
