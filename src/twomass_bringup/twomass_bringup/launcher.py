@@ -357,6 +357,11 @@ class _Run:
         # 4. watch
         while True:
             self._watch_lost(t_start)
+            if ros.run_end is not None:
+                # The plant's end-of-run record: the run is complete. Its process still
+                # flushes and exits meanwhile; the stop waits for it (and checks its code).
+                res.wall = self._plant_wall(t_start)
+                break
             d = procs.dead()
             if d is not None:
                 if plant_fqn in d.fqns and d.popen.returncode == 0:
@@ -368,8 +373,12 @@ class _Run:
                 if self._remote_fault(remote, time.perf_counter() - t_start):
                     return res
             ros.spin(0.05)
-        # Late messages (the last command, final diagnostics) still reach the recorder.
-        ros.spin(1.2 if mode == "realtime" else 0.3)
+        if mode == "realtime":
+            # Late messages (the last commands, final diagnostics) still reach the
+            # recorder. (In lockstep nothing comes after the plant's last sample but the
+            # command it waited for; every node flushes to the recorder before it exits,
+            # and the stop waits for that.)
+            ros.spin(1.2)
         res.code = 0
         res.message = (f"run complete: {n} samples in {res.wall:.2f} s "
                        f"({res.rtf:.2f}x real time)")
@@ -435,6 +444,14 @@ class _Run:
         late = procs.stop()
         if late:
             res.message += f" (killed after {STOP_TIMEOUT:g} s: {', '.join(late)})"
+        plant = [p for p in procs.procs if p.spec.role == "plant"]
+        if plant and plant[0].popen.returncode not in (0, None) and res.code == 0:
+            # It ended the run, then failed on its way out (its last samples unflushed).
+            res.code = 1
+            res.failed = plant[0].spec.fqn
+            res.message = (f"plant {plant[0].spec.fqn} ended with "
+                           f"{exit_text(plant[0].popen.returncode)} after the run: "
+                           f"{plant[0].tail()}")
         rec = [p for p in procs.procs if p.spec.role == "recorder"]
         if rec and rec[0].popen.returncode not in (0, None) and res.code == 0:
             res.code = 1
