@@ -71,9 +71,8 @@ lint: $(STAMP)
 
 # The suite in three phases (tests/conftest.py): the modules without graphs on two
 # workers, one per core; the README's run and the modules that start graphs, on two
-# workers too (a graph test mostly waits on its processes), with mypy and the `pinned`
-# reruns beside them (BESIDE); then the real-time modules that must have the machine to
-# themselves, one at a time.
+# workers too (a graph test mostly waits on its processes); then the real-time modules
+# that must have the machine to themselves, one at a time.
 WORKERS ?= -n 2 --dist loadfile
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
@@ -83,23 +82,13 @@ PINNED := $(BIN)/python -m pytest -m pinned -p no:cacheprovider --durations=3
 NO_AVX512 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
 NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA OPENBLAS_CORETYPE=Nehalem
 
-# Beside the graph phase, whose tests mostly wait on their processes, at a low priority:
-# mypy (half a minute of one core from cold) and the `pinned` reruns. Their output and
-# verdict come after the graph phase's.
-BESIDE := { nice -n 10 $(BIN)/mypy src && \
-	{ $(NO_AVX512) nice -n 10 $(PINNED) || [ $$? -eq 5 ]; } && \
-	{ $(NO_AVX2) nice -n 10 $(PINNED) || [ $$? -eq 5 ]; }; } > $(VENV)/beside.log 2>&1
-
-test: $(STAMP)
-	$(BIN)/ruff check src tests bench tools
+test: lint
 	@$(COMPILE_SRC)
 	TWOMASS_TEST_PHASE=parallel $(BIN)/python -m pytest $(WORKERS)
-	@echo "mypy and the pinned reruns beside the graph phase (output below)"
-	($(BESIDE)) & beside=$$!; \
-	TWOMASS_TEST_PHASE=graphs $(BIN)/python -m pytest $(WORKERS); graphs=$$?; \
-	wait $$beside; beside=$$?; cat $(VENV)/beside.log; \
-	[ $$graphs -eq 0 ] && [ $$beside -eq 0 ]
+	TWOMASS_TEST_PHASE=graphs $(BIN)/python -m pytest $(WORKERS)
 	TWOMASS_TEST_PHASE=alone $(BIN)/python -m pytest || [ $$? -eq 5 ]
+	$(NO_AVX512) $(PINNED) || [ $$? -eq 5 ]
+	$(NO_AVX2) $(PINNED) || [ $$? -eq 5 ]
 
 models: $(STAMP)
 	$(BIN)/twomass train-all
