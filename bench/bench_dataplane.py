@@ -5,13 +5,11 @@ Two processes, each an rclpy node; a sample goes A -> B -> A, 10000 round trips 
 
 - ``rclpy``: a subscription callback on rclpy's executor and ``Publisher.publish``
   of a ``sensor_msgs/JointState``, as the sample nodes do today;
-- ``compiled``: ``bench/csrc/dataplane.c``, a CPython extension that waits, takes and
+- ``compiled``: ``twomass_nodes.dataplane``, a CPython extension that waits, takes and
   publishes through rcl on the same rclpy node, with the GIL released while it waits.
 
 Both use the topic contract's sample QoS (reliable, keep last 1000, transient local).
-The extension is compiled here, into a temporary folder, against the headers and
-libraries the ROS wheels put into the venv. Prints one line per way: median and p99
-one-way latency in microseconds.
+Prints one line per way: median and p99 one-way latency in microseconds.
 
     .venv/bin/python bench/bench_dataplane.py [--trips N]
 """
@@ -19,50 +17,17 @@ one-way latency in microseconds.
 from __future__ import annotations
 
 import argparse
-import glob
-import importlib.util
 import os
 import subprocess
 import sys
-import sysconfig
-import tempfile
 import time
-from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-SOURCE = HERE / "csrc" / "dataplane.c"
 WARMUP = 500
 PING, PONG = "/bench/ping", "/bench/pong"
 NAMES = ("w1", "me", "x")
-
-
-def build(out: Path) -> Path:
-    """Compile the extension against the venv's ROS headers and libraries."""
-    prefix = Path(sys.prefix)
-    includes = [f"-I{d}" for d in sorted(glob.glob(str(prefix / "include" / "*")))]
-    site = Path(sysconfig.get_path("purelib"))
-    libdirs = [str(prefix / "lib"), *sorted(glob.glob(str(site / "ros_*.libs")))]
-    so = out / f"_dataplane{sysconfig.get_config_var('EXT_SUFFIX')}"
-    cmd = ["gcc", "-O2", "-shared", "-fPIC", f"-I{sysconfig.get_path('include')}", *includes,
-           str(SOURCE), "-o", str(so), *[f"-L{d}" for d in libdirs],
-           "-Wl,--disable-new-dtags", *[f"-Wl,-rpath,{d}" for d in libdirs],
-           "-lrcl", "-lrmw", "-lrcutils", "-lrosidl_runtime_c",
-           "-lsensor_msgs__rosidl_typesupport_c", "-lsensor_msgs__rosidl_generator_c"]
-    subprocess.run(cmd, check=True)
-    return so
-
-
-def load(so: Path) -> ModuleType:
-    """The extension built at ``so``."""
-    spec = importlib.util.spec_from_file_location("_dataplane", so)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _node(name: str) -> Any:
@@ -73,12 +38,13 @@ def _node(name: str) -> Any:
     return rclpy.create_node(name)
 
 
-def pong(way: str, so: str, trips: int) -> None:
+def pong(way: str, trips: int) -> None:
     """Echo every ping back as a pong (the far end)."""
     node = _node("bench_pong")
     n = trips + WARMUP
     if way == "compiled":
-        dp = load(Path(so))
+        from twomass_nodes import dataplane as dp
+
         rd, wr = dp.Reader(node, PING), dp.Writer(node, PONG, NAMES)
         done = 0
         while done < n:
@@ -109,16 +75,17 @@ def pong(way: str, so: str, trips: int) -> None:
     time.sleep(1.0)
 
 
-def ping(way: str, so: Path, trips: int) -> np.ndarray:
+def ping(way: str, trips: int) -> np.ndarray:
     """Round-trip times [s] of ``trips`` samples after the warm-up."""
     env = dict(os.environ)
-    far = subprocess.Popen([sys.executable, __file__, "--pong", way, str(so), str(trips)],
+    far = subprocess.Popen([sys.executable, __file__, "--pong", way, str(trips)],
                            env=env)
     node = _node("bench_ping")
     rtt = []
     try:
         if way == "compiled":
-            dp = load(so)
+            from twomass_nodes import dataplane as dp
+
             rd, wr = dp.Reader(node, PONG), dp.Writer(node, PING, NAMES)
             while node.count_subscribers(PING) < 1 or node.count_publishers(PONG) < 1:
                 time.sleep(0.05)
@@ -163,34 +130,35 @@ def ping(way: str, so: Path, trips: int) -> np.ndarray:
 
 
 def main() -> None:
-    if len(sys.argv) == 5 and sys.argv[1] == "--pong":
-        pong(sys.argv[2], sys.argv[3], int(sys.argv[4]))
+    if len(sys.argv) == 4 and sys.argv[1] == "--pong":
+        pong(sys.argv[2], int(sys.argv[3]))
         return
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--trips", type=int, default=10000)
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(180 + os.getpid() % 40))
-    with tempfile.TemporaryDirectory() as tmp:
-        so = build(Path(tmp))
-        for way in ("rclpy", "compiled"):
-            # Each way in a process of its own: one rclpy context per process.
-            out = subprocess.run([sys.executable, __file__, "--ping", way, str(so),
-                                  str(args.trips)], capture_output=True, text=True,
-                                 check=False)
-            print(out.stdout.strip() or out.stderr.strip()[-600:], flush=True)
+    from twomass_nodes import dataplane
+
+    for way in ("rclpy", "compiled") if dataplane.AVAILABLE else ("rclpy",):
+        # Each way in a process of its own: one rclpy context per process.
+        out = subprocess.run([sys.executable, __file__, "--ping", way, str(args.trips)],
+                             capture_output=True, text=True, check=False)
+        print(out.stdout.strip() or out.stderr.strip()[-600:], flush=True)
+    if not dataplane.AVAILABLE:
+        print("compiled: twomass_nodes._dataplane is not built here (no ROS headers)")
 
 
 def _ping_main() -> None:
-    way, so, trips = sys.argv[2], Path(sys.argv[3]), int(sys.argv[4])
-    one_way = ping(way, so, trips) / 2 * 1e6
+    way, trips = sys.argv[2], int(sys.argv[3])
+    one_way = ping(way, trips) / 2 * 1e6
     print(f"{way:9s} one-way median {np.median(one_way):6.1f} us, p99 "
           f"{np.percentile(one_way, 99):6.1f} us, max {one_way.max():8.1f} us "
           f"({trips} round trips)")
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 5 and sys.argv[1] == "--ping":
+    if len(sys.argv) == 4 and sys.argv[1] == "--ping":
         _ping_main()
     else:
         main()

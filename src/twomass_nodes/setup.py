@@ -4,7 +4,35 @@ All metadata is here rather than in pyproject.toml: colcon-python-setup-py reads
 ``setup.py --dry-run`` and cannot parse what ``requires-python`` would put there.
 """
 
-from setuptools import find_packages, setup
+import glob
+import importlib.util
+from pathlib import Path
+
+from setuptools import Extension, find_packages, setup
+
+
+def _dataplane() -> list[Extension]:
+    """The compiled sample path (twomass_nodes.dataplane), built against the headers and
+    libraries the ROS wheels put beside rclpy. Optional: where they are missing, the
+    package installs without it and the nodes use rclpy alone.
+
+    Found from rclpy's own location, not sys.prefix: colcon's build overrides that.
+    """
+    spec = importlib.util.find_spec("rclpy")
+    if spec is None or spec.origin is None:
+        return []
+    site = Path(spec.origin).parents[1]  # .../lib/pythonX.Y/site-packages
+    root = site.parents[2]
+    libs = [str(root / "lib"), *sorted(glob.glob(str(site / "ros_*.libs")))]
+    return [Extension(
+        "twomass_nodes._dataplane", sources=["twomass_nodes/csrc/dataplane.c"],
+        include_dirs=sorted(glob.glob(str(root / "include" / "*"))),
+        library_dirs=libs, runtime_library_dirs=libs,
+        libraries=["rcl", "rmw", "rcutils", "rosidl_runtime_c",
+                   "sensor_msgs__rosidl_typesupport_c", "sensor_msgs__rosidl_generator_c"],
+        extra_compile_args=["-O2"], extra_link_args=["-Wl,--disable-new-dtags"],
+        optional=True)]
+
 
 setup(
     name="twomass_nodes",
@@ -12,6 +40,7 @@ setup(
     description=("rclpy nodes: plant, reference, controller, estimator, recorder, player"),
     packages=find_packages(include=["twomass_nodes", "twomass_nodes.*"]),
     package_data={"": ["*.json", "*.yaml", "*.c", "py.typed"]},
+    ext_modules=_dataplane(),
     install_requires=[
         "twomass_common",
         "twomass_bags",

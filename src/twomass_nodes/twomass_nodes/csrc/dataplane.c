@@ -1,5 +1,6 @@
-/* A first compiled sample path under an rclpy node: sensor_msgs/JointState read and
- * written through rcl directly, on the rcl node of an rclpy Node (CPython extension).
+/* The compiled sample path under an rclpy node (``twomass_nodes.dataplane``):
+ * sensor_msgs/JointState read and written through rcl directly, on the rcl node of an
+ * rclpy Node (CPython extension ``twomass_nodes._dataplane``).
  *
  * The rclpy executor pays, per message, for its wait-set rebuild, its Python callbacks
  * and the message conversion; here a reader waits in rcl_wait with the GIL released and
