@@ -71,8 +71,8 @@ lint: $(STAMP)
 
 # The suite in three phases (tests/conftest.py): the modules without graphs on two
 # workers, one per core; the README's run and the modules that start graphs, on two
-# workers too (a graph test mostly waits on its processes); then the real-time modules
-# that must have the machine to themselves, one at a time.
+# workers too (two graph tests at once each take about 10 % longer than alone); then the
+# real-time modules that must have the machine to themselves, one at a time.
 WORKERS ?= -n 2 --dist loadfile
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer

@@ -3,8 +3,9 @@
 Two processes, each an rclpy node; a sample goes A -> B -> A, 10000 round trips after
 500 of warm-up, one-way = round trip / 2. Two ways of carrying it:
 
-- ``rclpy``: a subscription callback on rclpy's executor and ``Publisher.publish``
-  of a ``sensor_msgs/JointState``, as the sample nodes do today;
+- ``rclpy``: as the sample nodes do today, a raw subscription callback on the nodes'
+  executor (``twomass_nodes.executor.make_executor``) and a raw publish of the CDR
+  bytes the nodes' codec makes;
 - ``compiled``: ``twomass_nodes.dataplane``, a CPython extension that waits, takes and
   publishes through rcl on the same rclpy node, with the GIL released while it waits.
 
@@ -55,31 +56,32 @@ def pong(way: str, trips: int) -> None:
                     done += 1
                     got = rd.take()
         time.sleep(1.0)  # let the last pong be acknowledged
-        rd.close(), wr.close()
+        rd.close()
+        wr.close()
         return
-    import rclpy
     from sensor_msgs.msg import JointState
 
+    from twomass_nodes.executor import make_executor
     from twomass_nodes.qos import SAMPLE_QOS
 
     pub = node.create_publisher(JointState, PONG, SAMPLE_QOS)
     count = [0]
 
-    def on_ping(m: JointState) -> None:
-        pub.publish(m)
+    def on_ping(raw: bytes) -> None:
+        pub.publish(raw)  # type: ignore[arg-type]  (rclpy publishes bytes as they are)
         count[0] += 1
 
-    node.create_subscription(JointState, PING, on_ping, SAMPLE_QOS)
+    node.create_subscription(JointState, PING, on_ping, SAMPLE_QOS, raw=True)
+    ex = make_executor()
+    ex.add_node(node)
     while count[0] < n:
-        rclpy.spin_once(node, timeout_sec=5.0)
+        ex.spin_once(timeout_sec=5.0)
     time.sleep(1.0)
 
 
 def ping(way: str, trips: int) -> np.ndarray:
     """Round-trip times [s] of ``trips`` samples after the warm-up."""
-    env = dict(os.environ)
-    far = subprocess.Popen([sys.executable, __file__, "--pong", way, str(trips)],
-                           env=env)
+    far = subprocess.Popen([sys.executable, __file__, "--pong", way, str(trips)])
     node = _node("bench_ping")
     rtt = []
     try:
@@ -101,27 +103,30 @@ def ping(way: str, trips: int) -> np.ndarray:
                         break
                 if k >= WARMUP:
                     rtt.append(time.perf_counter() - t0)
-            rd.close(), wr.close()
+            rd.close()
+            wr.close()
         else:
-            import rclpy
             from sensor_msgs.msg import JointState
 
+            from twomass_bags.codec import JointStateCodec
+            from twomass_nodes.executor import make_executor
             from twomass_nodes.qos import SAMPLE_QOS
 
+            codec = JointStateCodec(NAMES)
             pub = node.create_publisher(JointState, PING, SAMPLE_QOS)
-            got: list[int] = []
-            node.create_subscription(JointState, PONG, lambda m: got.append(1), SAMPLE_QOS)
+            got: list[bytes] = []
+            node.create_subscription(JointState, PONG, got.append, SAMPLE_QOS, raw=True)
+            ex = make_executor()
+            ex.add_node(node)
             while node.count_subscribers(PING) < 1 or node.count_publishers(PONG) < 1:
-                rclpy.spin_once(node, timeout_sec=0.05)
+                ex.spin_once(timeout_sec=0.05)
             time.sleep(0.5)
-            msg = JointState(name=list(NAMES), position=[0.1, 0.2, 0.3])
             for k in range(trips + WARMUP):
                 t0 = time.perf_counter()
-                msg.header.stamp.nanosec = k
                 got.clear()
-                pub.publish(msg)
+                pub.publish(codec.encode_one(k, (0.1, 0.2, 0.3)))  # type: ignore[arg-type]
                 while not got:
-                    rclpy.spin_once(node, timeout_sec=5.0)
+                    ex.spin_once(timeout_sec=5.0)
                 if k >= WARMUP:
                     rtt.append(time.perf_counter() - t0)
     finally:
@@ -130,9 +135,7 @@ def ping(way: str, trips: int) -> np.ndarray:
 
 
 def main() -> None:
-    if len(sys.argv) == 4 and sys.argv[1] == "--pong":
-        pong(sys.argv[2], int(sys.argv[3]))
-        return
+    """Both ways, each measured in a process of its own (one rclpy context each)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--trips", type=int, default=10000)
     args = ap.parse_args()
@@ -141,7 +144,6 @@ def main() -> None:
     from twomass_nodes import dataplane
 
     for way in ("rclpy", "compiled") if dataplane.AVAILABLE else ("rclpy",):
-        # Each way in a process of its own: one rclpy context per process.
         out = subprocess.run([sys.executable, __file__, "--ping", way, str(args.trips)],
                              capture_output=True, text=True, check=False)
         print(out.stdout.strip() or out.stderr.strip()[-600:], flush=True)
@@ -149,8 +151,8 @@ def main() -> None:
         print("compiled: twomass_nodes._dataplane is not built here (no ROS headers)")
 
 
-def _ping_main() -> None:
-    way, trips = sys.argv[2], int(sys.argv[3])
+def _report(way: str, trips: int) -> None:
+    """Measure one way and print its line."""
     one_way = ping(way, trips) / 2 * 1e6
     print(f"{way:9s} one-way median {np.median(one_way):6.1f} us, p99 "
           f"{np.percentile(one_way, 99):6.1f} us, max {one_way.max():8.1f} us "
@@ -158,7 +160,7 @@ def _ping_main() -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "--ping":
-        _ping_main()
+    if len(sys.argv) == 4 and sys.argv[1] in ("--ping", "--pong"):
+        (_report if sys.argv[1] == "--ping" else pong)(sys.argv[2], int(sys.argv[3]))
     else:
         main()

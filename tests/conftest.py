@@ -40,7 +40,6 @@ SLOW_FIRST = (
     "tests/integration/test_view_operate.py",
     "tests/integration/test_recorder_faults.py",
     "tests/integration/test_graph_tools.py",
-    "tests/integration/test_missed_samples.py",
     "tests/integration/test_view.py",
     "tests/test_colcon.py",
     "tests/test_docker.py",
@@ -67,10 +66,10 @@ def _rank(item: pytest.Item) -> int:
 
 # `make test` runs the suite in three phases (docs/development.md): "parallel", the
 # modules without graphs on two workers, one per core (they compute: training,
-# simulation); "graphs", the modules that start graphs, on three workers (a graph test
-# mostly waits on its processes and on DDS: two at once each took about 10 % longer than
-# alone); "alone", the real-time modules whose verdict depends on the loop keeping its
-# period, one after the other on an otherwise idle machine (beside another graph, the
+# simulation); "graphs", the modules that start graphs, on two workers (two graph tests
+# at once each took about 10 % longer than alone; three at once overloaded the cores);
+# "alone", the real-time modules whose verdict depends on the loop keeping its period,
+# one after the other on an otherwise idle machine (beside another graph, the
 # stopped-plant run's fed-back Kalman filter once drove the torque to its limit).
 # Unset: everything.
 PHASE_ENV = "TWOMASS_TEST_PHASE"

@@ -439,25 +439,21 @@ class _Run:
         return False
 
     def _finish(self) -> None:
-        """Stop this host's nodes (the recorder last) and check the recorder's exit."""
+        """Stop this host's nodes (the recorder last) and check the plant's and the
+        recorder's exits."""
         procs, res = self.procs, self.res
         late = procs.stop()
         if late:
             res.message += f" (killed after {STOP_TIMEOUT:g} s: {', '.join(late)})"
-        plant = [p for p in procs.procs if p.spec.role == "plant"]
-        if plant and plant[0].popen.returncode not in (0, None) and res.code == 0:
-            # It ended the run, then failed on its way out (its last samples unflushed).
-            res.code = 1
-            res.failed = plant[0].spec.fqn
-            res.message = (f"plant {plant[0].spec.fqn} ended with "
-                           f"{exit_text(plant[0].popen.returncode)} after the run: "
-                           f"{plant[0].tail()}")
-        rec = [p for p in procs.procs if p.spec.role == "recorder"]
-        if rec and rec[0].popen.returncode not in (0, None) and res.code == 0:
-            res.code = 1
-            res.failed = rec[0].spec.fqn
-            res.message = (f"recorder {rec[0].spec.fqn} ended with "
-                           f"{exit_text(rec[0].popen.returncode)}: {rec[0].tail()}")
+        # A plant that ended the run, then failed on its way out (its last samples
+        # unflushed), or a recorder that failed, fails the run.
+        for role, when in (("plant", " after the run"), ("recorder", "")):
+            p = next((p for p in procs.procs if p.spec.role == role), None)
+            if p is not None and p.popen.returncode not in (0, None) and res.code == 0:
+                res.code = 1
+                res.failed = p.spec.fqn
+                res.message = (f"{role} {p.spec.fqn} ended with "
+                               f"{exit_text(p.popen.returncode)}{when}: {p.tail()}")
 
     def _drop_logs(self) -> None:
         if self.res.code == 0:

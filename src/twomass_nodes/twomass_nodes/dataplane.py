@@ -8,7 +8,7 @@ node keeps its parameters, services and lifecycle in rclpy; both must be closed
 (``close()``) before that node is destroyed. Their QoS is the topic contract's sample
 profile (reliable, keep last ``depth``, transient local or volatile), so they match
 rclpy's endpoints on the same topics. The C source is ``csrc/dataplane.c``;
-``bench/bench_dataplane.py`` measures what it saves per hop.
+``bench/bench_dataplane.py`` compares it with rclpy as the nodes use it.
 
 The extension is optional (built where the ROS headers are in the environment):
 ``AVAILABLE`` says whether it is here.

@@ -16,8 +16,14 @@ from rclpy.executors import Executor
 from rclpy.node import Node
 
 from twomass_common.errors import ConfigError
-from twomass_nodes import prestart
-from twomass_nodes.prestart import Starting, check_model, end_process
+from twomass_nodes.prestart import (
+    Starting,
+    check_model,
+    end_process,
+    hand_arguments,
+    node_arguments,
+    restore_priority,
+)
 
 __all__ = ["reload", "start", "stop", "use"]
 
@@ -46,7 +52,7 @@ def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
                               f"'twomass estimator reload {name} --model FILE' "
                               "replaces its model")
         proc, log = starting.proc, starting.log
-        prestart.hand_arguments(proc, prestart.node_arguments(
+        hand_arguments(proc, node_arguments(
             name, info, model=starting.model, params=list(params)))
         starting.handed = True
         try:
@@ -55,7 +61,7 @@ def start(node: Node, ex: Executor, name: str, *, model: str | None = None,
             end_process(proc)
             raise
         finally:
-            prestart.restore_priority(proc)
+            restore_priority(proc)
     finally:
         if own:
             starting.close()
