@@ -192,8 +192,10 @@ def _run_graph(cfg: RunConfig, dom: str, *, scenario: str, graph: str, mode: str
     rid = run_id or "run_" + uuid.uuid4().hex[:12]  # never read as a number by the params file
     n = cfg.scenario.n_samples(cfg.plant.Ts)
     res = LaunchResult(1, n, 0.0, logs=run_dir, samples_time=n * cfg.plant.Ts)
-    run = _Run(cfg, spec, mode, dom, rid, res, Processes(local, run_dir, out, env),
-               Discovery(planned, local), out, ready_timeout, keep_running)
+    procs = Processes(local, run_dir, out, env)
+    procs.prepare()
+    run = _Run(cfg, spec, mode, dom, rid, res, procs, Discovery(planned, local), out,
+               ready_timeout, keep_running)
     if any(p.role == "plant" for p in local):
         return run.guarded(run.coordinate, END_ACK)
     return run.guarded(lambda: run.join(run_id), JOIN_END_ACK)

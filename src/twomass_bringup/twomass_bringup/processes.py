@@ -22,13 +22,13 @@ from typing import IO
 
 import yaml
 
+from twomass_bringup import forking
 from twomass_bringup.graph import NodeLaunch
 from twomass_common.errors import ConfigError
 
-__all__ = ["RECORDER_DRAIN", "STOP_TIMEOUT", "Proc", "Processes", "exit_text"]
+__all__ = ["STOP_TIMEOUT", "Proc", "Processes", "exit_text"]
 
 STOP_TIMEOUT = 10.0  # s a node has to exit after SIGINT before it is killed
-RECORDER_DRAIN = 0.5  # s between the last node's exit and stopping the recorder
 
 
 def _die_with_parent() -> None:
@@ -52,7 +52,7 @@ class Proc:
     """One started process: its node (or nodes), its command line and its log."""
 
     spec: NodeLaunch  # its node; a shared process: its plant, if any, else its first node
-    popen: subprocess.Popen[bytes]
+    popen: subprocess.Popen[bytes] | forking.Forked
     log: Path
     members: list[NodeLaunch] = field(default_factory=list)  # a shared process: its nodes
     argv: list[str] = field(default_factory=list)
@@ -85,6 +85,16 @@ class Proc:
         return " | ".join(lines[-n:])
 
 
+def _estimator_modules(nodes: list[NodeLaunch]) -> list[str]:
+    """The project's modules behind the estimators of ``nodes`` (a plug-in's own code is
+    not imported ahead: its import may fail, and that is its node's error to report)."""
+    from twomass_estimators import registry
+
+    names = {str(n.parameters.get("estimator", "")) for n in nodes if n.role == "estimator"}
+    origins = [registry.origin(n) for n in sorted(names) if n in registry.available()]
+    return [o.split(":")[0] for o in origins if o.startswith("twomass_estimators.")]
+
+
 class Processes:
     """The node processes this host runs."""
 
@@ -96,13 +106,21 @@ class Processes:
         self.say = say
         self.procs: list[Proc] = []
         self.gone: list[Proc] = []  # processes not required that died during the run
+        self.bin_dir = Path(sys.executable).parent
+
+    def prepare(self) -> None:
+        """Have the fork server import what the node processes run, while the caller
+        plans (``forking``)."""
+        forking.warm([s.executable for s in self.local] +
+                     ["twomass-nodes" for s in self.local if s.process],
+                     _estimator_modules(self.local))
 
     def start(self) -> None:
         """Start every node process (own session: the launcher decides the stop order).
 
         The nodes of a shared process start together, where its first node is listed.
         """
-        bin_dir = Path(sys.executable).parent
+        bin_dir = self.bin_dir
         pfiles: dict[str, Path] = {}
         for spec in self.local:
             pfile = pfiles[spec.fqn] = self.run_dir / f"{spec.name}.params.yaml"
@@ -130,8 +148,26 @@ class Processes:
     def _popen(self, argv: list[str], log: Path, spec: NodeLaunch,
                members: list[NodeLaunch], what: str) -> Proc:
         """Start one process with its output in ``log``; ``what`` names it on failure."""
-        fh: IO[bytes] = open(log, "wb")  # noqa: SIM115  (the child keeps it)
         extra = self.env.get(spec.fqn)
+        target = forking.forkable(argv)
+        popen: subprocess.Popen[bytes] | forking.Forked | None = None
+        if target is not None:
+            try:
+                popen = forking.start(target, argv, log, {**os.environ, **(extra or {})})
+            except (OSError, EOFError) as exc:  # the server died (killed, out of memory)
+                self.say(f"{what}: fork server unavailable ({exc or type(exc).__name__}); "
+                         "starting it with exec")
+        if popen is None:
+            popen = self._exec(argv, log, extra, what)
+        proc = Proc(spec, popen, log, members, list(argv))
+        self.procs.append(proc)
+        return proc
+
+    @staticmethod
+    def _exec(argv: list[str], log: Path, extra: dict[str, str] | None,
+              what: str) -> subprocess.Popen[bytes]:
+        """Start ``argv`` with exec, its output in ``log``."""
+        fh: IO[bytes] = open(log, "wb")  # noqa: SIM115  (the child keeps it)
         try:
             popen = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True,
@@ -141,9 +177,7 @@ class Processes:
             raise ConfigError(f"{what}: cannot start {argv[0]!r} ({exc.strerror})") from None
         finally:
             fh.close()
-        proc = Proc(spec, popen, log, members, list(argv))
-        self.procs.append(proc)
-        return proc
+        return popen
 
     def pids(self) -> dict[str, int]:
         """The process id of every node started here, by its full name."""
@@ -176,13 +210,11 @@ class Processes:
     def stop(self) -> list[str]:
         """SIGINT every node still running, the recorder last; kill what does not exit."""
         late: list[str] = []
+        # The others wait for the recorder to acknowledge their last samples before they
+        # exit; stopped after them, it takes what it holds before it closes the bag.
         groups = [[p for p in self.procs if p.spec.role != "recorder"],
                   [p for p in self.procs if p.spec.role == "recorder"]]
-        for i, group in enumerate(groups):
-            if i and group:
-                # The others waited for the recorder to acknowledge their last samples;
-                # give it a moment to take them from its queue before it closes the bag.
-                time.sleep(RECORDER_DRAIN)
+        for group in groups:
             for p in group:
                 if p.popen.poll() is None:
                     p.popen.send_signal(signal.SIGINT)

@@ -61,6 +61,11 @@ PROGRESS_EVERY = 50
 # s a stopped recording waits for samples counted as published but still in flight
 # (1 s left 82 of them on the way, behind a busy suite); it waits only while some are owed.
 DRAIN_GRACE = 3.0
+# A stopped recording first takes what its readers already hold (the other nodes have
+# had their last samples acknowledged before they exited): until no message came for
+# DRAIN_QUIET s, at most DRAIN_MOST s.
+DRAIN_QUIET = 0.05
+DRAIN_MOST = 1.0
 _DEPTH = 1000  # messages a subscription may queue while the bag flushes
 # Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
 _STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
@@ -165,6 +170,8 @@ class RecorderNode(Node):
         why = ""
         try:
             spin_until(executor, lambda: self._stopping or bool(self.failure), math.inf)
+            if not self.failure:
+                self._drain(executor)
             if not self.failure and self.missed():
                 # Stopped while the graph runs: samples counted as published may still be
                 # on their way. The counts stay as they are; what is owed has a moment.
@@ -178,6 +185,17 @@ class RecorderNode(Node):
         finally:
             code = self._close(why)
         return code
+
+    def _drain(self, executor: Executor) -> None:
+        """Take what the subscriptions hold already, until they are quiet."""
+        def taken() -> int:
+            return sum(self.bag.counts.values())
+
+        end = time.monotonic() + DRAIN_MOST
+        while time.monotonic() < end:
+            before = taken()
+            if not spin_until(executor, lambda: taken() != before, DRAIN_QUIET):  # noqa: B023
+                return
 
     def request_stop(self) -> None:
         """End the recording soon (called from a signal handler)."""
