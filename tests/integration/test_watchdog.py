@@ -88,6 +88,9 @@ def test_stopped_controller_trips_the_watchdog_and_the_plant_resumes(
                 pids[m.group(1)] = int(m.group(2))
             if "connected" in line:
                 break
+        if "/controller" not in pids:
+            out, err = proc.communicate(timeout=60)
+            raise AssertionError(f"no controller started: {pids}\n{out}\n{err}")
         time.sleep(1.2)  # into the loaded part of the run, not a timing assertion
         os.kill(pids["/controller"], signal.SIGSTOP)
         try:
