@@ -14,6 +14,7 @@
   <exec_depend>twomass_sim</exec_depend>
   <exec_depend>twomass_nodes</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-setproctitle</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -21,6 +21,7 @@ setup(
         "twomass_sim",
         "twomass_nodes",
         "PyYAML",
+        "setproctitle",
     ],
     data_files=[("share/ament_index/resource_index/packages", ["resource/twomass_bringup"]),
                 ("share/twomass_bringup", ["package.xml"])],

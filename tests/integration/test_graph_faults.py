@@ -8,11 +8,12 @@ import signal
 import subprocess
 import time
 from pathlib import Path
+from typing import Any
 
 from tests.conftest import BIN, next_domain_id, run_cli
 from twomass_bags.bagio import read_run
 from twomass_common import topics
-from twomass_testing.processes import process_alive
+from twomass_testing.processes import GraphProcess, process_alive, wait_ended
 
 SHORT = """\
 name: short
@@ -66,6 +67,30 @@ def test_killed_node_is_named_the_rest_stopped_the_bag_readable(
         stamps = run.topic(t).t_ns.tolist()
         assert stamps == list(range(0, len(stamps) * 1_000_000, 1_000_000)), t
     assert n - 50 < run.counts[topics.COMMAND] <= n
+
+
+def test_nodes_end_when_their_launcher_alone_is_killed(launch_graph: Any) -> None:
+    """SIGKILL of the launcher's process only (``kill -9 PID``, not its group): the fork
+    server it started exits with it, and every node, forked from that server, gets its
+    parent-death signal and ends; nothing of the graph is left."""
+    g: GraphProcess = launch_graph("--scenario", "step", "--plant", "clean", "--mode",
+                                   "realtime", "--keep-running")
+    pids = g.node_pids()
+    assert len(pids) >= 3, g.output
+    os.kill(g.pid, signal.SIGKILL)
+    g.proc.wait()
+    left = wait_ended(pids, 20.0)
+    assert not left, f"node processes {left} outlived their killed launcher"
+    group = [p for p in map(int, filter(str.isdigit, os.listdir("/proc")))
+             if _pgid(p) == g.pid]
+    assert wait_ended(group, 10.0) == [], "the launcher's helpers outlived it"
+
+
+def _pgid(pid: int) -> int:
+    try:
+        return os.getpgid(pid)
+    except OSError:
+        return -1
 
 
 def test_two_graphs_on_two_domains_do_not_see_each_other(tmp_path: Path) -> None:

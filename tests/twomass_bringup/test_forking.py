@@ -58,6 +58,8 @@ def test_a_forked_node_is_its_own_process_and_ends_as_one(tmp_path: Path) -> Non
         assert _wait_for(lambda: any((tmp_path / "roslog").glob("*")), 15), log.read_text()
         assert os.getsid(node.pid) == node.pid
         assert Path(f"/proc/{node.pid}/comm").read_text().strip() == "twomass-referen"
+        assert Path(f"/proc/{node.pid}/cmdline").read_bytes().replace(b"\0", b" ").strip() \
+            == " ".join(argv).encode()
         with pytest.raises(subprocess.TimeoutExpired):
             node.wait(timeout=0.1)
         time.sleep(1.0)  # up and spinning

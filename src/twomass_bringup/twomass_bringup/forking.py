@@ -5,9 +5,10 @@ a Kalman filter filterpy and scipy, about 0.5 s of CPU each, and a launch starts
 or six of them at once on a machine of two cores. multiprocessing's fork server imports
 that code once, while the launcher still plans its run, and forks every node from it.
 Each node is still a process of its own, in its own session, with its own log, its own
-environment and its own DDS participant (made after the fork), and its exit status is
-reported as a subprocess's is. A program that is not one of the project's node scripts
-(a graph file may name any executable) starts with exec, as before.
+environment and its own DDS participant (made after the fork); its exit status is
+reported as a subprocess's is, and ``ps`` shows its command line. A program that is not
+one of the project's node scripts (a graph file may name any executable) starts with
+exec, as before.
 
 The server holds no DDS participant and runs no Python thread when it forks; the only
 threads it has are the two that the tracing library bundled with the ROS wheels starts
@@ -28,8 +29,11 @@ import sys
 from collections.abc import Iterable, Sequence
 from functools import cache
 from importlib.metadata import entry_points
+from multiprocessing import resource_tracker
 from pathlib import Path
 from typing import Any
+
+import setproctitle
 
 __all__ = ["ENV_EXEC", "Forked", "forkable", "start", "warm"]
 
@@ -39,7 +43,7 @@ _NODE_PACKAGE = "twomass_nodes"
 # What every node imports: rclpy and its messages, numpy, the node base classes.
 _COMMON = ("rclpy", "rclpy.executors", "rclpy.lifecycle", "numpy", "sensor_msgs.msg",
            "std_msgs.msg", "twomass_nodes.executor", "twomass_nodes.sample_node",
-           __name__)
+           "setproctitle", __name__)
 
 
 @cache
@@ -131,14 +135,35 @@ def start(target: str, argv: Sequence[str], log: Path, env: dict[str, str]) -> F
     return Forked(process, argv)
 
 
+def _leave_the_server() -> None:
+    """Close the fork server's "alive" pipe and the resource tracker's pipe in a node.
+
+    multiprocessing hands both to every process it forks (its children may fork in
+    turn), and the server lives while any of them is open. A node holding them would
+    keep its parent, the server, alive after the launcher was killed, so the node's
+    parent-death signal would never come. multiprocessing has no public way to say a
+    child is no client; these are the attributes its ``forkserver._serve_one`` sets.
+    """
+    for holder, attr in ((multiprocessing.forkserver._forkserver, "_forkserver_alive_fd"),
+                         (resource_tracker._resource_tracker, "_fd")):
+        fd = getattr(holder, attr, None)
+        if isinstance(fd, int):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+            setattr(holder, attr, None)
+
+
 def _child(target: str, argv: list[str], log: str, env: dict[str, str]) -> None:
     """In the forked process: what exec and the launcher's Popen would have set up."""
+    _leave_the_server()
     os.setsid()
+    # ps, top and pkill -f see the node's own command line, not the server's; its
+    # name (PR_SET_NAME, after setproctitle's) is its script's.
+    setproctitle.setproctitle(" ".join(argv))
     with contextlib.suppress(OSError):
         # PR_SET_PDEATHSIG: SIGTERM when the fork server (which ends with the launcher)
         # goes away, however it ends.
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
-        # PR_SET_NAME: ps and top show the node's script, not the server's command line.
         ctypes.CDLL("libc.so.6").prctl(15, Path(argv[0]).name.encode()[:15])
     fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     sys.stdout.flush()

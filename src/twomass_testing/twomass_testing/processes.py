@@ -126,7 +126,8 @@ class GraphProcess(_Process):
     def node_pids(self) -> list[int]:
         """The pids of every node process the launcher printed it started."""
         return [_printed_pid(line) for line in self.lines
-                if line.lstrip().startswith("started ") and "pid " in line]
+                if line.removeprefix("twomass launch: ").startswith("started ")
+                and "pid " in line]
 
     def kill(self, timeout: float = 20.0) -> None:
         """SIGKILL the launcher, then wait until its nodes ended too.
