@@ -74,7 +74,13 @@ def _rank(item: pytest.Item) -> int:
 # Unset: everything.
 PHASE_ENV = "TWOMASS_TEST_PHASE"
 PHASES = ("parallel", "graphs", "alone")
-ALONE = ("tests/integration/test_missed_samples.py",)
+ALONE = ("tests/integration/test_missed_samples.py",
+         # Real time against a stopped recorder: samples are lost only if the plant kept
+         # publishing at 1 kHz meanwhile (beside another graph it skipped enough periods
+         # that nothing was lost); the replay's pace is read from the recorder's receive
+         # times (beside another graph, 0.39 of the bag's spacing against 0.5).
+         "tests/integration/test_recorder_faults.py::test_samples_a_stopped_recorder_missed",
+         "tests/integration/test_recorder_faults.py::test_play_then_record_gives_same")
 
 
 def _phase(item: pytest.Item) -> str:
