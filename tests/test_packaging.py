@@ -49,6 +49,7 @@ THIRD_PARTY: dict[str, tuple[str, str | None]] = {
     "lz4": ("python3-lz4", "lz4"),
     "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
     "pytest": ("python3-pytest", "pytest"),
+    "setproctitle": ("python3-setproctitle", "setproctitle"),
     **{name: (name, None) for name in (
         "rclpy", "std_msgs", "sensor_msgs", "diagnostic_msgs", "rosgraph_msgs",
         "rcl_interfaces", "std_srvs", "lifecycle_msgs", "builtin_interfaces")},
