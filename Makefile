@@ -77,8 +77,10 @@ WORKERS ?= -n 2 --dist loadfile
 # The `pinned` tests (determinism, pinned values) again, first with numpy's AVX-512 kernels
 # off, then with its AVX2 kernels, glibc's FMA and AVX2 variants and OpenBLAS's newer
 # kernels off: green here is green on a CPU without AVX-512 or AVX2 (docs/development.md).
-# No `pinned` test selected (pytest's exit code 5) is no failure.
-PINNED := $(BIN)/python -m pytest -m pinned -p no:cacheprovider --durations=3
+# No `pinned` test selected (pytest's exit code 5) is no failure. Only the files that mark
+# tests `pinned` are collected (collecting the whole suite takes longer than these tests).
+PINNED_FILES = $(shell grep -rlE 'mark\.pinned' tests examples --include='*.py')
+PINNED = $(BIN)/python -m pytest -m pinned -p no:cacheprovider --durations=3 $(PINNED_FILES)
 NO_AVX512 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
 NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA OPENBLAS_CORETYPE=Nehalem
 
