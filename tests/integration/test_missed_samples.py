@@ -148,11 +148,11 @@ def test_fed_back_estimators_survive_a_stopped_plant(launch_graph: Any, ros_clie
                                                     tmp_path: Path) -> None:
     """kalman beside true feedback, then fed back, through ten 30 ms stops: within the
     bounds, and, where both runs kept their period (KEPT), |me_ref| fed back at most
-    0.3 p.u. beyond what true feedback commands through the same stops. nn_ff_opt's figures beside true feedback are printed, not
-    asserted: beside a busy suite the stops and the machine's own delays can shake the
-    loop far outside what the networks were trained on (w1 above 1.2 p.u. at the
-    torque limit); the networks are judged through gaps offline
-    (tests/twomass_sim/test_drops.py)."""
+    0.3 p.u. beyond what true feedback commands through the same stops. nn_ff_opt's
+    figures beside true feedback are printed, not asserted: beside a busy suite the
+    stops and the machine's own delays can shake the loop far outside what the
+    networks were trained on (w1 above 1.2 p.u. at the torque limit); the networks are
+    judged through gaps offline (tests/twomass_sim/test_drops.py)."""
     true, seen = _run(launch_graph, ros_client, tmp_path / "true.bag", "true",
                       "kalman,nn_ff_opt")
     _check(true, seen, "kalman")
