@@ -87,4 +87,10 @@ def test_swapped_in_on_a_running_graph(installed: dict[str, str], launch_graph: 
     frames = cmd.frame_ids
     i = frames.index("reduced_observer")
     assert set(frames[:i]) <= {"true"} and set(frames[i:]) == {"reduced_observer"}
-    assert (np.diff(cmd.t_ns) == 1_000_000).all()
+    # Nothing missing or doubled across the switch. (Further off, this test's own live
+    # subscriber may lose samples: starved for over a second on a loaded machine, the
+    # controller's history of 1000 passed it by. The recorder's bags are what is
+    # checked for completeness, tests/integration/test_feedback_swap.py.)
+    around = np.diff(cmd.t_ns[max(i - 100, 0):i + 100])
+    assert (around == 1_000_000).all(), around
+    assert (np.diff(cmd.t_ns) > 0).all()
