@@ -35,7 +35,7 @@ from typing import Any
 
 import setproctitle
 
-__all__ = ["ENV_EXEC", "Forked", "forkable", "start", "warm"]
+__all__ = ["ENV_EXEC", "Forked", "die_with_parent", "forkable", "start", "warm"]
 
 ENV_EXEC = "TWOMASS_EXEC_NODES"  # "1": every node by exec, as a shell would start it
 _DIST_PREFIX = "twomass-"  # the project's node scripts (console scripts of twomass_nodes)
@@ -120,10 +120,6 @@ class Forked:
         """SIGKILL."""
         self.send_signal(signal.SIGKILL)
 
-    def terminate(self) -> None:
-        """SIGTERM."""
-        self.send_signal(signal.SIGTERM)
-
 
 def start(target: str, argv: Sequence[str], log: Path, env: dict[str, str]) -> Forked:
     """Fork the node ``target`` (``module:function``) with ``argv`` as its command line,
@@ -133,6 +129,12 @@ def start(target: str, argv: Sequence[str], log: Path, env: dict[str, str]) -> F
                           name=Path(argv[0]).name, daemon=False)
     process.start()
     return Forked(process, argv)
+
+
+def die_with_parent() -> None:
+    """In a child: get SIGTERM when its parent goes away, however it ends (Linux)."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 def _leave_the_server() -> None:
@@ -160,11 +162,10 @@ def _child(target: str, argv: list[str], log: str, env: dict[str, str]) -> None:
     # ps, top and pkill -f see the node's own command line, not the server's; its
     # name (PR_SET_NAME, after setproctitle's) is its script's.
     setproctitle.setproctitle(" ".join(argv))
+    # SIGTERM when the fork server (which ends with the launcher) goes away.
+    die_with_parent()
     with contextlib.suppress(OSError):
-        # PR_SET_PDEATHSIG: SIGTERM when the fork server (which ends with the launcher)
-        # goes away, however it ends.
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
-        ctypes.CDLL("libc.so.6").prctl(15, Path(argv[0]).name.encode()[:15])
+        ctypes.CDLL("libc.so.6").prctl(15, Path(argv[0]).name.encode()[:15])  # PR_SET_NAME
     fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -174,8 +175,9 @@ def _child(target: str, argv: list[str], log: str, env: dict[str, str]) -> None:
     os.environ.clear()
     os.environ.update(env)
     sys.argv = argv
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGCHLD):
-        signal.signal(sig, signal.SIG_DFL if sig != signal.SIGINT else signal.default_int_handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGCHLD, signal.SIG_DFL)
     module, function = target.split(":")
     # As the console script does: the function's return value is the exit code.
     sys.exit(getattr(importlib.import_module(module), function)())

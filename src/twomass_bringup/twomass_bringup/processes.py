@@ -8,8 +8,6 @@ A graph's shared process (``process: NAME``) runs several nodes in one
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import os
 import signal
 import subprocess
@@ -29,12 +27,6 @@ from twomass_common.errors import ConfigError
 __all__ = ["STOP_TIMEOUT", "Proc", "Processes", "exit_text"]
 
 STOP_TIMEOUT = 10.0  # s a node has to exit after SIGINT before it is killed
-
-
-def _die_with_parent() -> None:
-    """In the child: get SIGTERM when the launcher goes away, however it ends (Linux)."""
-    with contextlib.suppress(OSError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 def exit_text(code: int) -> str:
@@ -106,7 +98,6 @@ class Processes:
         self.say = say
         self.procs: list[Proc] = []
         self.gone: list[Proc] = []  # processes not required that died during the run
-        self.bin_dir = Path(sys.executable).parent
 
     def prepare(self) -> None:
         """Have the fork server import what the node processes run, while the caller
@@ -120,7 +111,7 @@ class Processes:
 
         The nodes of a shared process start together, where its first node is listed.
         """
-        bin_dir = self.bin_dir
+        bin_dir = Path(sys.executable).parent
         pfiles: dict[str, Path] = {}
         for spec in self.local:
             pfile = pfiles[spec.fqn] = self.run_dir / f"{spec.name}.params.yaml"
@@ -171,7 +162,7 @@ class Processes:
         try:
             popen = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, start_new_session=True,
-                                     preexec_fn=_die_with_parent,
+                                     preexec_fn=forking.die_with_parent,
                                      env={**os.environ, **extra} if extra else None)
         except OSError as exc:
             raise ConfigError(f"{what}: cannot start {argv[0]!r} ({exc.strerror})") from None
