@@ -34,7 +34,9 @@ from twomass_nodes.qos import LATCHED_QOS, SAMPLE_DEPTH
 __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "find",
            "node_name_of", "run_info", "use", "wait_for_estimate"]
 
-SERVICE_WAIT = 5.0  # s for a node's services to appear and answer
+SERVICE_WAIT = 5.0  # s for a node's services to appear
+ANSWER_WAIT = 10.0  # s for a service to appear and answer
+ASK_AGAIN = 1.0  # s after which an unanswered question is asked again
 USE_SETTLE = 0.3  # s `use` watches the commands after the switch for a fall-back
 LIVENESS_WAIT = 2.0  # s for a node seen in discovery to answer before it counts as gone
 # A fresh process learns the graph over several discovery rounds: a node can be seen
@@ -73,26 +75,33 @@ def _fqn(name: str, ns: str) -> str:
 
 
 def _call(node: Node, ex: Executor, srv_type: Any, service: str, request: Any,
-          timeout: float = SERVICE_WAIT, *, again: bool = True) -> Any:
+          timeout: float = ANSWER_WAIT, *, again: bool = True) -> Any:
     """Call ``service`` and return the answer; a missing or silent service is a ConfigError.
 
-    A question (``again``) is asked once more when no answer comes: a fresh client's
-    request can reach a server that has not matched the client's reader of the answers
-    yet, and that answer is lost (seen on a busy machine). A transition is not asked
-    twice (``again=False``, see change_state).
+    A question (``again``) is asked again every ``ASK_AGAIN`` s until an answer comes or
+    ``timeout`` runs out: a fresh client's request can reach a server that has not matched
+    the client's reader of the answers yet, and that answer is lost. Discovery can take
+    seconds on a busy machine, and a killed node that stands in discovery until its lease
+    ends makes the service look ready at once. A transition is asked once only
+    (``again=False``, see change_state).
     """
-    for _ in range(2 if again else 1):
-        client = node.create_client(srv_type, service)
-        try:
-            # Discovery runs on DDS's own threads: waiting needs no spinning.
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise ConfigError(f"service {service} not found within {timeout:g} s")
-            fut = client.call_async(request)
-            ex.spin_until_future_complete(fut, timeout_sec=timeout)
-            if fut.done():
-                return fut.result()
-        finally:
-            node.destroy_client(client)
+    client = node.create_client(srv_type, service)
+    try:
+        deadline = time.monotonic() + timeout
+        # Discovery runs on DDS's own threads: waiting needs no spinning.
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise ConfigError(f"service {service} not found within {timeout:g} s")
+        asked: list[Any] = []
+        while True:
+            asked.append(client.call_async(request))
+            left = deadline - time.monotonic()
+            wait = min(left, ASK_AGAIN) if again else left
+            if spin_until(ex, lambda: any(f.done() for f in asked), max(wait, 0.0)):
+                return next(f for f in asked if f.done()).result()
+            if not again or time.monotonic() >= deadline:
+                break
+    finally:
+        node.destroy_client(client)
     raise ConfigError(f"{service}: no answer within {timeout:g} s")
 
 
