@@ -40,11 +40,12 @@ def events(bag: Path) -> list[dict[str, Any]]:
 
 def check_trip_and_resume(bag: Path, after_s: float = 0.3) -> tuple[dict[str, Any],
                                                                      dict[str, Any]]:
-    """The plant's longest trip after ``after_s`` and its resume; me near zero in between.
+    """The trip the test caused (after ``after_s``) and its resume; me near zero between.
 
-    A loaded machine may trip the watchdog briefly on its own too (at the start above
-    all, when the processes are still warming up): the longest trip once the load is
-    held is the one the test caused.
+    A loaded machine may trip the watchdog on its own too (at the start above all, when
+    the processes are still warming up, or when the plant itself stalls): the trip that
+    the test caused is the one the plant ran the most periods through, once the load is
+    held (a stalled plant's trip may last long, but it publishes no state meanwhile).
     """
     evs = [e for e in events(bag) if e.get("node") == "/plant"]
     pairs = []
@@ -54,10 +55,10 @@ def check_trip_and_resume(bag: Path, after_s: float = 0.3) -> tuple[dict[str, An
             if after:  # (a last trip may be the end of the run, when commands stop)
                 pairs.append((e, after[0]))
     assert pairs, evs
-    trip, resume = max(pairs, key=lambda p: p[1]["t"] - p[0]["t"])
-    assert trip["t"] < resume["t"]
     st = read_run(bag).topic(topics.STATE)
     t = st.t_ns / 1e9
+    trip, resume = max(pairs, key=lambda p: int(((t > p[0]["t"]) & (t < p[1]["t"])).sum()))
+    assert trip["t"] < resume["t"]
     me = st["me"]
     assert np.isfinite(st.values).all()
     # The load was held before the trip; while tripped me reached zero (after the ramp
