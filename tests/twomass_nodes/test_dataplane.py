@@ -113,3 +113,48 @@ def test_bad_values_are_refused_and_closed_endpoints_say_so(two_nodes: Any) -> N
     rd.close()
     with pytest.raises(ValueError, match="closed"):
         rd.take()
+
+
+def test_taker_hands_over_the_bytes_of_every_topic_as_a_raw_subscription_would(
+        two_nodes: Any) -> None:
+    """Two topics of two types: every message's CDR, as rclpy's raw subscription takes
+    it, with its topic's index and a receive time; nothing twice; closed, it refuses."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+
+    a, b = two_nodes
+    js = a.create_publisher(JointState, "/dp/js", SAMPLE_QOS)
+    st = a.create_publisher(String, "/dp/str", SAMPLE_QOS)
+    raw: list[bytes] = []
+    b.create_subscription(JointState, "/dp/js", raw.append, SAMPLE_QOS, raw=True)
+    taker = dataplane.Taker(b)
+    try:
+        assert taker.add("/dp/js", dataplane.type_support(JointState), True, True, 100) == 0
+        assert taker.add("/dp/str", dataplane.type_support(String), False, False, 100) == 1
+        _matched(a, "/dp/js")
+        _matched(a, "/dp/str")
+        before = time.time_ns()
+        for k in range(5):
+            msg = JointState(name=list(NAMES), position=[float(k), -1.0])
+            msg.header.stamp.sec = k
+            js.publish(msg)
+        st.publish(String(data="run record"))
+        got: list[tuple[int, bytes, int]] = []
+        end = time.monotonic() + 10.0
+        while len(got) < 6 and time.monotonic() < end:
+            got += taker.take(1000)
+            time.sleep(0.02)
+        ex = SingleThreadedExecutor(context=b.context)
+        ex.add_node(b)
+        while len(raw) < 5 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.1)
+        ex.remove_node(b)
+        assert [i for i, _, _ in got] == [0] * 5 + [1]
+        assert [m for _, m, _ in got[:5]] == raw
+        assert deserialize_message(got[5][1], String).data == "run record"
+        assert all(before <= t <= time.time_ns() for _, _, t in got)
+        assert taker.take(1000) == []
+    finally:
+        taker.close()
+    with pytest.raises(ValueError, match="closed"):
+        taker.take(10)

@@ -44,6 +44,7 @@ from twomass_bags.writer import DEFAULT_FLUSH_PERIOD, BagRecorder, make_qos
 from twomass_common import topics
 from twomass_common.errors import BagError, ConfigError, TwomassError
 from twomass_common.files import os_reason
+from twomass_nodes import dataplane
 from twomass_nodes.executor import run_nodes, spin_until
 from twomass_nodes.params import declare_value, refuse_undeclared_overrides
 from twomass_nodes.qos import CLOCK_QOS
@@ -67,6 +68,10 @@ DRAIN_GRACE = 3.0
 DRAIN_QUIET = 0.05
 DRAIN_MOST = 1.0
 _DEPTH = 1000  # messages a subscription may queue while the bag flushes
+# s between two takes of what the subscriptions hold (compiled taker): a few samples a
+# topic each time, well inside the plant's lockstep window, at 1 % of a core.
+TAKE_PERIOD = 0.005
+_MOST = 100_000  # messages one take hands over at most
 # Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
 _STAMP_FIRST = frozenset({"sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock",
                           "diagnostic_msgs/msg/DiagnosticArray"})
@@ -148,6 +153,11 @@ class RecorderNode(Node):
         refuse_undeclared_overrides(self)  # before the bag exists: nothing half-made
         self.bag = BagRecorder(output, storage=storage, compress=compress, flush_period=flush)
         self._subs: dict[str, Any] = {}
+        # Subscriptions in compiled code where it is built: the recorder wants the bytes,
+        # and rclpy's executor would wake it once per message (about a third of a core
+        # for a graph at 1 kHz); a timer takes what they hold instead.
+        self._taker: Any = dataplane.Taker(self) if dataplane.AVAILABLE else None
+        self._handlers: list[Callable[[bytes, int], None]] = []
         self._warned: set[str] = set()
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         # Lockstep: how far the recording got, for the plant to wait on.
@@ -163,6 +173,8 @@ class RecorderNode(Node):
         # Wall-clock timers: with use_sim_time and no /clock yet, sim timers never fire.
         self.create_timer(discovery, self._discover, clock=steady)
         self.create_timer(min(flush / 2, 0.25), self.bag.poll, clock=steady)
+        if self._taker is not None:
+            self.create_timer(TAKE_PERIOD, self._take, clock=steady)
         self._discover()
 
     def spin(self, executor: Executor) -> int:
@@ -252,14 +264,15 @@ class RecorderNode(Node):
                               "expected e.g. /twomass/measurement)") from None
         return full
 
-    def _log_time(self, msgtype: str) -> Callable[[bytes], int]:
-        """Log time of a message: wall clock, or on sim time its stamp (else the last one)."""
+    def _log_time(self, msgtype: str) -> Callable[[bytes, int], int]:
+        """Log time of a message (its bytes, the time it was received or 0): the wall clock
+        at receipt, or on sim time its stamp (else the last one)."""
         if not self._sim_time:
-            return lambda raw: time.time_ns()
+            return lambda raw, received: received or time.time_ns()
         if msgtype not in _STAMP_FIRST:
-            return lambda raw: self._stamp_ns
+            return lambda raw, received: self._stamp_ns
 
-        def stamp(raw: bytes) -> int:
+        def stamp(raw: bytes, received: int) -> int:
             sec, nsec = _STAMP.unpack_from(raw, 4)  # after the 4-byte CDR header
             self._stamp_ns = max(self._stamp_ns, sec * 1_000_000_000 + nsec)
             return self._stamp_ns
@@ -297,14 +310,14 @@ class RecorderNode(Node):
                      type_hash=_type_hash(pubs[0]))
         write, now = self.bag.write, self._log_time(msgtype)
 
-        def on_message(raw: bytes) -> None:
-            write(topic, now(raw), raw)
+        def on_message(raw: bytes, received: int = 0) -> None:
+            write(topic, now(raw, received), raw)
 
         if topic == topics.MEASUREMENT and self._progress is not None:
             progress, written = self._progress, [0]
 
-            def on_measurement(raw: bytes) -> None:
-                write(topic, now(raw), raw)
+            def on_measurement(raw: bytes, received: int = 0) -> None:
+                write(topic, now(raw, received), raw)
                 # Lockstep: the plant waits for this (plant.recorder_window).
                 written[0] += 1
                 if written[0] % PROGRESS_EVERY == 0:
@@ -312,13 +325,13 @@ class RecorderNode(Node):
             on_message = on_measurement
 
         if topic == topics.DIAGNOSTICS and not self._sim_time:
-            def on_diagnostics(raw: bytes) -> None:
-                write(topic, now(raw), raw)
+            def on_diagnostics(raw: bytes, received: int = 0) -> None:
+                write(topic, now(raw, received), raw)
                 self._note_published(raw)
             on_message = on_diagnostics
 
         if topic == topics.RUN_INFO and self.run_id:
-            def on_run_info(raw: bytes) -> None:
+            def on_run_info(raw: bytes, received: int = 0) -> None:
                 other = _run_id_of(raw)
                 if other != self.run_id:
                     # Samples of two runs in one bag could not be told apart: stop here.
@@ -326,12 +339,35 @@ class RecorderNode(Node):
                                     f"{topics.RUN_INFO} on this domain; expected only run "
                                     f"{self.run_id}: two graphs on one ROS_DOMAIN_ID")
                     return
-                write(topic, now(raw), raw)
+                write(topic, now(raw, received), raw)
             on_message = on_run_info
 
-        self._subs[topic] = self.create_subscription(
-            cls, topic, on_message, _subscription_qos(pubs), raw=True)
+        qos = _subscription_qos(pubs)
+        if self._taker is not None:
+            self._subs[topic] = self._taker.add(
+                topic, dataplane.type_support(cls),
+                qos.reliability == ReliabilityPolicy.RELIABLE,
+                qos.durability == DurabilityPolicy.TRANSIENT_LOCAL, qos.depth)
+            self._handlers.append(on_message)
+        else:
+            self._subs[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
         print(f"recording {topic} ({msgtype})", flush=True)
+
+    def _take(self) -> None:
+        """Write what the compiled subscriptions hold, in the order it was received."""
+        assert self._taker is not None
+        batch = self._taker.take(_MOST)
+        if len(batch) > 1:
+            batch.sort(key=_received)
+        handlers = self._handlers
+        for index, raw, received in batch:
+            handlers[index](raw, received)
+
+    def destroy_node(self) -> None:
+        """Close the compiled subscriptions first: they live on this node's rcl node."""
+        if self._taker is not None:
+            self._taker.close()
+        super().destroy_node()
 
     def _note_published(self, raw: bytes) -> None:
         """Real time: the sample counts the nodes report publishing (``published TOPIC``)."""
@@ -363,6 +399,10 @@ class RecorderNode(Node):
                 - (counts.get(t, 0) - self._published_base[t][1])
                 for t, n in sorted(self.published.items()) if t in self._subs}
         return {t: n for t, n in owed.items() if n > 0}
+
+
+def _received(item: tuple[int, bytes, int]) -> int:
+    return item[2]
 
 
 def _run_id_of(raw: bytes) -> str:

@@ -10,7 +10,9 @@
  *   Reader(node, topic, depth, transient_local)  .wait(timeout_s) -> bool
  *                                                .take() -> (t_ns, (p0, p1, ...)) | None
  *   Writer(node, topic, names, depth, transient_local)  .publish(t_ns, values)
- *   both: .close() (before the rclpy node is destroyed)
+ *   Taker(node)  .add(topic, type_support, reliable, transient_local, depth) -> index
+ *                .take(most) -> [(index, CDR bytes, received_ns), ...]
+ *   all: .close() (before the rclpy node is destroyed)
  *
  * QoS: reliable, keep last `depth`, transient local or volatile: the topic contract's
  * sample profiles, so these endpoints match rclpy's on the same topics.
@@ -20,6 +22,7 @@
 
 #include <rcl/error_handling.h>
 #include <rcl/rcl.h>
+#include <rmw/serialized_message.h>
 #include <rosidl_runtime_c/primitives_sequence_functions.h>
 #include <rosidl_runtime_c/string_functions.h>
 #include <sensor_msgs/msg/joint_state.h>
@@ -282,16 +285,156 @@ static PyTypeObject WriterType = {
     .tp_methods = Writer_methods,
 };
 
+/* -- Taker: serialized messages of many topics, in batches ------------------------- */
+/* A recorder needs the bytes as received, of any type, and no wake-up per message: the
+ * subscriptions here are not in rclpy's wait set; a periodic take() collects what they
+ * hold, each message with the time it was received. */
+
+typedef struct {
+    PyObject_HEAD
+    PyObject *owner;
+    rcl_node_t *node;
+    rcl_subscription_t **subs;
+    Py_ssize_t n, cap;
+    rcl_serialized_message_t buf;
+    int open;
+} Taker;
+
+static int Taker_init(Taker *self, PyObject *args, PyObject *kw) {
+    static char *kws[] = {"node", NULL};
+    PyObject *node;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "O", kws, &node)) return -1;
+    rcl_context_t *ctx;
+    if (node_pointers(node, &self->node, &ctx) < 0) return -1;
+    self->buf = rmw_get_zero_initialized_serialized_message();
+    rcutils_allocator_t a = rcutils_get_default_allocator();
+    if (rmw_serialized_message_init(&self->buf, 4096, &a) != RMW_RET_OK) {
+        rcl_failed("serialized message"); return -1;
+    }
+    self->subs = NULL;
+    self->n = self->cap = 0;
+    Py_INCREF(node);
+    self->owner = node;
+    self->open = 1;
+    return 0;
+}
+
+static void Taker_close_impl(Taker *self) {
+    if (!self->open) return;
+    self->open = 0;
+    for (Py_ssize_t i = 0; i < self->n; i++) {
+        TEARDOWN(rcl_subscription_fini(self->subs[i], self->node));
+        PyMem_Free(self->subs[i]);
+    }
+    PyMem_Free(self->subs);
+    self->subs = NULL;
+    self->n = self->cap = 0;
+    if (rmw_serialized_message_fini(&self->buf) != RMW_RET_OK) rcl_reset_error();
+    Py_CLEAR(self->owner);
+}
+
+static PyObject *Taker_close(Taker *self, PyObject *unused) {
+    Taker_close_impl(self);
+    Py_RETURN_NONE;
+}
+
+static void Taker_dealloc(Taker *self) {
+    Taker_close_impl(self);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+/* add(topic, type_support, reliable, transient_local, depth) -> index of the topic */
+static PyObject *Taker_add(Taker *self, PyObject *args) {
+    const char *topic; PyObject *cap; int reliable, tl; Py_ssize_t depth;
+    if (!PyArg_ParseTuple(args, "sOppn", &topic, &cap, &reliable, &tl, &depth)) return NULL;
+    if (!self->open) { PyErr_SetString(PyExc_ValueError, "taker is closed"); return NULL; }
+    if (!PyCapsule_CheckExact(cap)) {
+        PyErr_SetString(PyExc_TypeError, "type_support: a message type's capsule");
+        return NULL;
+    }
+    const rosidl_message_type_support_t *ts =
+        PyCapsule_GetPointer(cap, PyCapsule_GetName(cap));
+    if (!ts) return NULL;
+    if (self->n == self->cap) {
+        Py_ssize_t cap2 = self->cap ? 2 * self->cap : 16;
+        rcl_subscription_t **grown = PyMem_Realloc(self->subs, (size_t)cap2 * sizeof *grown);
+        if (!grown) return PyErr_NoMemory();
+        self->subs = grown;
+        self->cap = cap2;
+    }
+    rcl_subscription_t *sub = PyMem_Malloc(sizeof *sub);
+    if (!sub) return PyErr_NoMemory();
+    *sub = rcl_get_zero_initialized_subscription();
+    rcl_subscription_options_t o = rcl_subscription_get_default_options();
+    o.qos = sample_qos((size_t)depth, tl);
+    if (!reliable) o.qos.reliability = RMW_QOS_POLICY_RELIABILITY_BEST_EFFORT;
+    if (rcl_subscription_init(sub, self->node, ts, topic, &o) != RCL_RET_OK) {
+        PyMem_Free(sub);
+        return rcl_failed("subscription");
+    }
+    self->subs[self->n] = sub;
+    return PyLong_FromSsize_t(self->n++);
+}
+
+/* take(most) -> [(index, bytes, received_ns), ...]: what every subscription holds, topic
+ * by topic, at most `most` messages in all. */
+static PyObject *Taker_take(Taker *self, PyObject *arg) {
+    Py_ssize_t most = PyLong_AsSsize_t(arg);
+    if (most < 0 && PyErr_Occurred()) return NULL;
+    if (!self->open) { PyErr_SetString(PyExc_ValueError, "taker is closed"); return NULL; }
+    PyObject *out = PyList_New(0);
+    if (!out) return NULL;
+    for (Py_ssize_t i = 0; i < self->n && PyList_GET_SIZE(out) < most; i++) {
+        while (PyList_GET_SIZE(out) < most) {
+            rmw_message_info_t info = rmw_get_zero_initialized_message_info();
+            rcl_ret_t ret = rcl_take_serialized_message(self->subs[i], &self->buf, &info, NULL);
+            if (ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED) break;
+            if (ret != RCL_RET_OK) { Py_DECREF(out); return rcl_failed("take"); }
+            PyObject *item = Py_BuildValue("(ny#L)", i, (const char *)self->buf.buffer,
+                                           (Py_ssize_t)self->buf.buffer_length,
+                                           (long long)info.received_timestamp);
+            if (!item || PyList_Append(out, item) < 0) {
+                Py_XDECREF(item); Py_DECREF(out); return NULL;
+            }
+            Py_DECREF(item);
+        }
+    }
+    return out;
+}
+
+static PyMethodDef Taker_methods[] = {
+    {"add", (PyCFunction)Taker_add, METH_VARARGS,
+     "add(topic, type_support, reliable, transient_local, depth) -> index"},
+    {"take", (PyCFunction)Taker_take, METH_O,
+     "take(most) -> [(index, bytes, received_ns), ...]"},
+    {"close", (PyCFunction)Taker_close, METH_NOARGS, "close(): before the node goes"},
+    {NULL, NULL, 0, NULL}};
+
+static PyTypeObject TakerType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "_dataplane.Taker",
+    .tp_basicsize = sizeof(Taker),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)Taker_init,
+    .tp_dealloc = (destructor)Taker_dealloc,
+    .tp_methods = Taker_methods,
+};
+
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_dataplane",
                                     "JointState through rcl under an rclpy node", -1, NULL};
 
 PyMODINIT_FUNC PyInit__dataplane(void) {
-    if (PyType_Ready(&ReaderType) < 0 || PyType_Ready(&WriterType) < 0) return NULL;
+    if (PyType_Ready(&ReaderType) < 0 || PyType_Ready(&WriterType) < 0 ||
+        PyType_Ready(&TakerType) < 0)
+        return NULL;
     PyObject *m = PyModule_Create(&module);
     if (!m) return NULL;
     Py_INCREF(&ReaderType);
     Py_INCREF(&WriterType);
+    Py_INCREF(&TakerType);
     PyModule_AddObject(m, "Reader", (PyObject *)&ReaderType);
     PyModule_AddObject(m, "Writer", (PyObject *)&WriterType);
+    PyModule_AddObject(m, "Taker", (PyObject *)&TakerType);
     return m;
 }
