@@ -18,6 +18,7 @@ import numpy as np
 
 from twomass_bags.bagio import RunData, read_events, read_run
 from twomass_common import topics
+from twomass_sim.runconfig import resolve
 from twomass_testing import GraphProcess, RosClient
 
 # Stop times [s of sample time] on closed_loop, in its steady stretches: away from the
@@ -137,11 +138,19 @@ def test_the_sample_after_a_stop_measures_its_own_period(launch_graph: Any,
     at = np.searchsorted(state.t_ns, meas.t_ns)
     after = np.flatnonzero(np.diff(meas.t_ns) >= 10 * TS_NS) + 1
     assert after.size >= len(STOPS) // 2, after.size
-    # The mean over a period against the speed at its end: half a period of the
-    # acceleration at the torque limit (3 p.u. / T1 = 15 p.u./s), and a count or two at
-    # 36000 ppr. The mean over a 30 ms gap would be off by tenths.
-    err = np.abs(meas["w1"][after] - state["w1"][at[after]])
-    assert err.max() < 0.03, (meas.t_ns[after[np.argmax(err)]] * 1e-9, float(err.max()))
+    # The mean over a period against the speed at its end: half a period of the motor's
+    # acceleration there (eq. 1: T1 dw1/dt = me - ms, taken 1.5 times for its change
+    # within the period and the friction), and a count or two at 36000 ppr (0.01). At
+    # the torque limit that is 0.02; a loaded machine can shake the loop into a shaft
+    # torque of several p.u., and the acceleration with it. The mean over a 30 ms gap
+    # would be off by tenths.
+    T1 = resolve(scenario="closed_loop", plant="rig").plant.T1
+    k = at[after]
+    bound = 0.01 + 1.5 * 0.5 * TS_NS * 1e-9 * np.abs(state["me"][k] - state["ms"][k]) / T1
+    err = np.abs(meas["w1"][after] - state["w1"][k])
+    worst = int(np.argmax(err - bound))
+    assert (err < bound).all(), (meas.t_ns[after[worst]] * 1e-9, float(err[worst]),
+                                 float(bound[worst]))
 
 
 def test_fed_back_estimators_survive_a_stopped_plant(launch_graph: Any, ros_client: RosClient,

@@ -190,15 +190,19 @@ def test_joining_host_refuses_a_different_run(two_hosts: TwoHosts, tmp_path: Pat
                                  timeout=120)
         wrong_cfg = two_hosts.run("B", *run, "--set", "controller.w0=45", "--nodes",
                                   "controller", timeout=120)
-        assert a.poll() is None
+        alive = a.poll() is None
     finally:
         a.send_signal(2)
         try:
-            a.communicate(timeout=60)
+            out_a, err_a = a.communicate(timeout=60)
         finally:
             if a.poll() is None:
                 a.kill()
                 a.wait()
+    # The coordinating host waits for its controller (which never comes) for the
+    # launcher's ready timeout; two refusals on a loaded machine can outlast it, and
+    # that end is its own, not theirs.
+    assert alive or "not connected within" in out_a + err_a, out_a + err_a
     for res, what in ((wrong_id, "run_first"), (wrong_cfg, "controller.w0")):
         assert res.returncode == 2, res.stdout + res.stderr
         err = res.stderr.strip().splitlines()
