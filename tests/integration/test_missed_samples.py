@@ -140,10 +140,10 @@ def test_the_sample_after_a_stop_measures_its_own_period(launch_graph: Any,
     assert after.size >= len(STOPS) // 2, after.size
     # The mean over a period against the speed at its end: half a period of the motor's
     # acceleration there (eq. 1: T1 dw1/dt = me - ms, taken 1.5 times for its change
-    # within the period and the friction), and a count or two at 36000 ppr (0.01). At
-    # the torque limit that is 0.02; a loaded machine can shake the loop into a shaft
-    # torque of several p.u., and the acceleration with it. The mean over a 30 ms gap
-    # would be off by tenths.
+    # within the period and the friction), and 0.01 for the encoder's counts (one is
+    # about 0.001 p.u. a period at 36000 ppr) and the rest. At the torque limit that is
+    # 0.02; a loaded machine can shake the loop into a shaft torque of several p.u., and
+    # the acceleration with it. The mean over a 30 ms gap would be off by tenths.
     T1 = resolve(scenario="closed_loop", plant="rig").plant.T1
     k = at[after]
     bound = 0.01 + 1.5 * 0.5 * TS_NS * 1e-9 * np.abs(state["me"][k] - state["ms"][k]) / T1

@@ -69,7 +69,7 @@ DRAIN_QUIET = 0.05
 DRAIN_MOST = 1.0
 _DEPTH = 1000  # messages a subscription may queue while the bag flushes
 # s between two takes of what the subscriptions hold (compiled taker): a few samples a
-# topic each time, well inside the plant's lockstep window, at 1 % of a core.
+# topic each time, well inside the plant's lockstep window (RECORDER_WINDOW samples).
 TAKE_PERIOD = 0.005
 _MOST = 100_000  # messages one take hands over at most
 # Types whose CDR starts with a stamp (std_msgs/Header or builtin_interfaces/Time).
