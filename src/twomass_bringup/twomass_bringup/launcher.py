@@ -313,10 +313,13 @@ class _Run:
         """The host with the plant: check the domain, start, connect, run, stop."""
         from std_msgs.msg import String
 
-        from twomass_nodes.paramclient import set_parameter
 
         procs, ros, res, out, cfg, mode = (self.procs, self.ros, self.res, self.out,
                                            self.cfg, self.mode)
+        from rclpy.parameter import Parameter
+
+        from twomass_nodes.paramclient import set_again
+
         n = res.samples
         plant_fqn = next(p.fqn for p in procs.local if p.role == "plant")
         remote = [p for p in ros.nodes if p not in procs.local]
@@ -353,7 +356,9 @@ class _Run:
             f"{f', {len(remote)} on other hosts' if split else ''}); running "
             f"{cfg.scenario.name} ({n} samples, {mode}"
             f"{f', rate {self._rate():g}' if self._rate() else ''})")
-        set_parameter(ros.node, ros.executor, plant_fqn, "running", "true", timeout=START_WAIT)
+        # Asked again until answered: a lost answer would otherwise wait out START_WAIT.
+        set_again(ros.node, ros.executor, plant_fqn, Parameter("running", value=True),
+                  START_WAIT)
         t_start = self.t_start = time.perf_counter()
         next_check = time.monotonic() + REMOTE_CHECK
         # 4. watch

@@ -27,7 +27,7 @@ from std_srvs.srv import Trigger
 from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_nodes.executor import spin_until
-from twomass_nodes.paramclient import get_parameters, set_parameter
+from twomass_nodes.paramclient import ASK_AGAIN, get_parameters, set_parameter
 from twomass_nodes.prestart import node_name_of
 from twomass_nodes.qos import LATCHED_QOS, SAMPLE_DEPTH
 
@@ -36,7 +36,6 @@ __all__ = ["EstimatorInfo", "change_state", "controller_fqn", "describe_all", "f
 
 SERVICE_WAIT = 5.0  # s for a node's services to appear
 ANSWER_WAIT = 10.0  # s for a service to appear and answer
-ASK_AGAIN = 1.0  # s after which an unanswered question is asked again
 USE_SETTLE = 0.3  # s `use` watches the commands after the switch for a fall-back
 LIVENESS_WAIT = 2.0  # s for a node seen in discovery to answer before it counts as gone
 # A fresh process learns the graph over several discovery rounds: a node can be seen

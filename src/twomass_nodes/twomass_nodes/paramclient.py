@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import weakref
 from typing import Any
 
@@ -15,9 +16,12 @@ from rclpy.task import Future
 
 from twomass_common.errors import ConfigError
 from twomass_common.loading import StrictLoadError, parse_yaml, shorten
+from twomass_nodes.executor import spin_until
 
 __all__ = ["get_parameters", "list_parameters", "parameter_client", "parse_value",
-           "set_parameter", "value_text", "wait_for"]
+           "set_again", "set_parameter", "value_text", "wait_for"]
+
+ASK_AGAIN = 1.0  # s after which an unanswered question is asked again
 
 
 def wait_for(executor: Executor, future: Future, timeout: float, what: str) -> Any:
@@ -115,6 +119,29 @@ def set_parameter(node: Node, executor: Executor, target: str, name: str, text: 
     if not result.successful:
         raise ConfigError(f"{target} refused {name} = {text}: {result.reason}")
     return value
+
+
+def set_again(node: Node, executor: Executor, target: str, prm: Parameter,
+              timeout: float) -> None:
+    """Set ``prm`` on ``target``, asking again every ``ASK_AGAIN`` s until it answers.
+
+    For a set that is the same when done twice (a start) only. A fresh client's request
+    can reach a server that has not matched the client's reader of the answers yet, and
+    that answer is lost; asked once, the caller waits out its whole timeout.
+    """
+    client = parameter_client(node, target, timeout)
+    deadline = time.monotonic() + timeout
+    asked: list[Future] = []
+    while time.monotonic() < deadline:
+        asked.append(client.set_parameters([prm]))
+        wait = max(min(ASK_AGAIN, deadline - time.monotonic()), 0.0)
+        if spin_until(executor, lambda: any(f.done() for f in asked), wait):
+            result = next(f for f in asked if f.done()).result().results[0]
+            if not result.successful:
+                raise ConfigError(f"{target} refused {prm.name} = {prm.value}: "
+                                  f"{result.reason}")
+            return
+    raise ConfigError(f"{target} set {prm.name}: no answer within {timeout:g} s")
 
 
 def value_text(value: ParameterValue | Any) -> str:
