@@ -182,28 +182,26 @@ def test_joining_host_refuses_a_different_run(two_hosts: TwoHosts, tmp_path: Pat
     host's is refused in one line (exit 2) and starts nothing; the run itself goes on."""
     scen = _scenario(tmp_path, 20.0)
     run = ["launch", "--scenario", str(scen), "--plant", "clean"]
-    a = two_hosts.popen("A", *run, "--rate", "1", "--run-id", "run_first",
-                        "--nodes", "plant,reference")
-    try:
-        time.sleep(1.0)
-        wrong_id = two_hosts.run("B", *run, "--nodes", "controller", "--run-id", "run_other",
-                                 timeout=120)
-        wrong_cfg = two_hosts.run("B", *run, "--set", "controller.w0=45", "--nodes",
-                                  "controller", timeout=120)
-        alive = a.poll() is None
-    finally:
-        a.send_signal(2)
+    # One coordinating host per refusal: it waits for its controller (which never comes)
+    # for the launcher's ready timeout, and two refusals in a row on a loaded machine
+    # can outlast it.
+    for wrong, what in ((["--run-id", "run_other"], "run_first"),
+                        (["--set", "controller.w0=45"], "controller.w0")):
+        a = two_hosts.popen("A", *run, "--rate", "1", "--run-id", "run_first",
+                            "--nodes", "plant,reference")
         try:
-            out_a, err_a = a.communicate(timeout=60)
+            time.sleep(1.0)
+            res = two_hosts.run("B", *run, "--nodes", "controller", *wrong, timeout=120)
+            alive = a.poll() is None
         finally:
-            if a.poll() is None:
-                a.kill()
-                a.wait()
-    # The coordinating host waits for its controller (which never comes) for the
-    # launcher's ready timeout; two refusals on a loaded machine can outlast it, and
-    # that end is its own, not theirs.
-    assert alive or "not connected within" in out_a + err_a, out_a + err_a
-    for res, what in ((wrong_id, "run_first"), (wrong_cfg, "controller.w0")):
+            a.send_signal(2)
+            try:
+                out_a, err_a = a.communicate(timeout=60)
+            finally:
+                if a.poll() is None:
+                    a.kill()
+                    a.wait()
+        assert alive, out_a + err_a
         assert res.returncode == 2, res.stdout + res.stderr
         err = res.stderr.strip().splitlines()
         assert len(err) == 1 and what in err[0], err
