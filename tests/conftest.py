@@ -26,6 +26,11 @@ from twomass_testing.plugin import next_domain_id  # noqa: F401  (tests import i
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
+# The pace of a lockstep graph that runs on while a test works against it
+# (--keep-running): its CPU goes by the sample, so at a quarter of real time it leaves
+# the cores to the commands the test runs, and its samples still come faster than any
+# of them needs.
+KEEP_PACE = ("--rate", "0.25")
 
 
 # The README's examples run first among the graphs (two minutes, one after the other,
@@ -88,6 +93,48 @@ def _phase(item: pytest.Item) -> str:
     if node.startswith(ALONE):
         return "alone"
     return "graphs" if node.startswith(GRAPHS) else "parallel"
+
+
+def _file_phases(rel: str) -> set[str]:
+    """The phases that tests of the module at ``rel`` (repository-relative) can be in."""
+    phases = {"graphs" if rel.startswith(GRAPHS) else "parallel"}
+    for entry in ALONE:
+        path, sep, _ = entry.partition("::")
+        if rel == path:
+            phases = {"alone"} | (phases if sep else set())
+    return phases
+
+
+def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
+    """Under TWOMASS_TEST_PHASE, a module none of whose tests are of that phase is not
+    imported at all: collecting the whole suite costs each pytest process (every phase,
+    every worker) about 9 s of CPU."""
+    phase = os.environ.get(PHASE_ENV, "")
+    name = collection_path.name
+    if phase not in PHASES or not (name.startswith("test_") and name.endswith(".py")):
+        return None
+    try:
+        rel = collection_path.resolve().relative_to(REPO).as_posix()
+    except ValueError:
+        return None
+    return True if phase not in _file_phases(rel) else None
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_collection(session: pytest.Session) -> object:
+    """Collect with bytecode writing on, for pytest's own cache of the test modules.
+
+    PYTHONDONTWRITEBYTECODE=1 (set on this machine, as in many images) also stops pytest
+    from keeping the test modules it rewrote for its assertion messages, so every pytest
+    process rewrote all of them again. Only this process's collection writes; the nodes
+    and commands the tests start keep the environment as a user has it.
+    """
+    before = sys.dont_write_bytecode
+    sys.dont_write_bytecode = False
+    try:
+        return (yield)
+    finally:
+        sys.dont_write_bytecode = before
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tests.conftest import BIN, run_cli
+from tests.conftest import BIN, KEEP_PACE, run_cli
 from twomass_bags.bagio import read_events, read_run
 from twomass_common import topics
 from twomass_testing import GraphProcess, RosClient
@@ -78,7 +78,7 @@ def test_switch_through_set_parameters_is_at_one_boundary_bumpless_and_complete(
 def test_unknown_or_silent_source_is_refused_with_the_reason(
         launch_graph: Any, ros_client: RosClient) -> None:
     """A source nobody publishes is refused in the parameter result; the loop goes on."""
-    launch_graph("--scenario", "step", "--plant", "clean", "--rate", "1", "--keep-running")
+    launch_graph("--scenario", "step", "--plant", "clean", *KEEP_PACE, "--keep-running")
     res = ros_client.set_parameters("/controller", {"feedback": "nn_nosuch"})
     assert res[0][0] is False and "no node publishes /twomass/estimate/nn_nosuch" in res[0][1]
     res = ros_client.set_parameters("/controller", {"feedback": "bad name!"})
@@ -96,7 +96,7 @@ def test_killed_source_falls_back_then_restarted_and_switched_back(
     scen.write_text(LONG.format(duration=3.0))
     bag = tmp_path / "kill.bag"
     g: GraphProcess = launch_graph("--scenario", str(scen), "--plant", "clean", "--feedback",
-                                   "kalman", "--estimators", "kalman", "--rate", "1",
+                                   "kalman", "--estimators", "kalman", *KEEP_PACE,
                                    "--keep-running", "--record", str(bag))
     cmd = ros_client.record(topics.COMMAND, topics.COMMAND_NAMES)
     ros_client.wait_for(cmd, lambda s: len(s) > 300, 60.0, "the run under way")
@@ -128,7 +128,7 @@ def test_start_reload_stop_on_a_running_graph(mode: str, launch_graph: Any,
     bag = tmp_path / f"{mode}.bag"
     g: GraphProcess = launch_graph("--scenario", "step", "--plant", "clean", "--mode", mode,
                                    "--keep-running", "--record", str(bag),
-                                   *(["--rate", "1"] if mode == "lockstep" else []))
+                                   *(KEEP_PACE if mode == "lockstep" else ()))
     env = dict(os.environ)
     res = run_cli("estimator", "start", "luenberger", env=env, timeout=120)
     assert res.returncode == 0, res.stderr

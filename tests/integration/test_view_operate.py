@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tests.conftest import BIN, run_cli
+from tests.conftest import BIN, KEEP_PACE, run_cli
 from twomass_bags.bagio import open_reader, read_events, read_run
 from twomass_common import topics
 from twomass_testing import GraphProcess, RosClient
@@ -99,7 +99,7 @@ def test_start_service_advertises_the_estimates_and_the_graph_follows(
     CLI does: its estimates channel is advertised and the Topic Graph gains its node;
     ``list`` names it, ``stop`` removes it from the graph again."""
     port = free_port()
-    g: GraphProcess = launch_graph("--scenario", "step", "--plant", "clean", "--rate", "1",
+    g: GraphProcess = launch_graph("--scenario", "step", "--plant", "clean", *KEEP_PACE,
                                    "--keep-running", "--view", "--view-port", str(port))
     est = topics.estimate_topic("luenberger")
     with connected(port, g) as client:
@@ -195,7 +195,7 @@ def test_bad_input_gets_a_status_and_the_viewer_and_the_run_go_on(
     unknown service, a garbage frame, a flood: each gets a status (or a failed answer)
     naming why; the values stay, the viewer answers on and the run goes on."""
     port = free_port()
-    g: GraphProcess = launch_graph("--scenario", "step", "--plant", "clean", "--rate", "1",
+    g: GraphProcess = launch_graph("--scenario", "step", "--plant", "clean", *KEEP_PACE,
                                    "--keep-running", "--view", "--view-port", str(port))
     with connected(port, g) as client:
         _params(client, ["/controller.w0", "/controller.feedback"])

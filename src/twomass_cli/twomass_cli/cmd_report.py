@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="one restart per network, fewer and shorter closed-loop runs")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default: 1)")
     add_cluster_options(p)
-    example(p, "twomass report --quick --out report-quick/  # about 2 minutes: 1 restart",
+    example(p, "twomass report --quick --out report-quick/  # about a minute: 1 restart",
             "twomass report --out report/                # the whole report (10-20 minutes)",
             "xdg-open report/report.html                 # one self-contained page",
             "",
