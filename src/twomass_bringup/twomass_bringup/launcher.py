@@ -311,15 +311,13 @@ class _Run:
 
     def coordinate(self) -> LaunchResult:
         """The host with the plant: check the domain, start, connect, run, stop."""
-        from std_msgs.msg import String
-
-
-        procs, ros, res, out, cfg, mode = (self.procs, self.ros, self.res, self.out,
-                                           self.cfg, self.mode)
         from rclpy.parameter import Parameter
+        from std_msgs.msg import String
 
         from twomass_nodes.paramclient import set_again
 
+        procs, ros, res, out, cfg, mode = (self.procs, self.ros, self.res, self.out,
+                                           self.cfg, self.mode)
         n = res.samples
         plant_fqn = next(p.fqn for p in procs.local if p.role == "plant")
         remote = [p for p in ros.nodes if p not in procs.local]
