@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import BIN
+from tests.conftest import BIN, next_domain_id
 from twomass_bags.bagio import read_run, sample_table
 
 _RUNS = itertools.count()
@@ -105,8 +105,11 @@ def two_hosts() -> Iterator[TwoHosts]:
         other = {"A": "B", "B": "A"}
         base = {k: v for k, v in os.environ.items() if not k.startswith("ROS_")}
         hosts = TwoHosts(ns, dev, ip)
+        # A domain of this test's own: the namespaces share the machine's launch locks
+        # (/tmp), so a fixed one met another worker's test that had drawn it.
+        dom = str(next_domain_id())
         for h in ("A", "B"):
-            hosts.env[h] = {**base, "ROS_DOMAIN_ID": "7",
+            hosts.env[h] = {**base, "ROS_DOMAIN_ID": dom,
                             "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
                             "ROS_STATIC_PEERS": ip[other[h]],
                             # UDP only: two namespaces of one machine would otherwise share
