@@ -84,9 +84,17 @@ PINNED = $(BIN)/python -m pytest -m pinned -p no:cacheprovider --durations=3 $(P
 NO_AVX512 := NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL AVX512_SPR"
 NO_AVX2 := NPY_DISABLE_CPU_FEATURES="X86_V3" GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA OPENBLAS_CORETYPE=Nehalem
 
-test: lint
+# mypy takes one core for about 25 s from cold: in `make test` it runs beside the
+# parallel phase instead of before it, and its report follows the phase's; either
+# failing fails the run.
+test: $(STAMP)
+	$(BIN)/ruff check src tests bench tools
 	@$(COMPILE_SRC)
-	TWOMASS_TEST_PHASE=parallel $(BIN)/python -m pytest $(WORKERS)
+	@$(BIN)/mypy src > $(VENV)/mypy.log 2>&1 & typing=$$!; \
+	echo "TWOMASS_TEST_PHASE=parallel $(BIN)/python -m pytest $(WORKERS)  (and $(BIN)/mypy src beside it)"; \
+	TWOMASS_TEST_PHASE=parallel $(BIN)/python -m pytest $(WORKERS); tests=$$?; \
+	wait $$typing; typed=$$?; echo "$(BIN)/mypy src"; cat $(VENV)/mypy.log; \
+	[ $$tests -eq 0 ] && [ $$typed -eq 0 ]
 	TWOMASS_TEST_PHASE=graphs $(BIN)/python -m pytest $(WORKERS)
 	TWOMASS_TEST_PHASE=alone $(BIN)/python -m pytest || [ $$? -eq 5 ]
 	$(NO_AVX512) $(PINNED) || [ $$? -eq 5 ]
