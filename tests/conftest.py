@@ -88,21 +88,17 @@ ALONE = ("tests/integration/test_missed_samples.py",
          "tests/integration/test_recorder_faults.py::test_play_then_record_gives_same")
 
 
-def _phase(item: pytest.Item) -> str:
-    node = item.nodeid
+def _phase(node: str) -> str:
+    """The phase of the test (or module) with node id ``node``."""
     if node.startswith(ALONE):
         return "alone"
     return "graphs" if node.startswith(GRAPHS) else "parallel"
 
 
 def _file_phases(rel: str) -> set[str]:
-    """The phases that tests of the module at ``rel`` (repository-relative) can be in."""
-    phases = {"graphs" if rel.startswith(GRAPHS) else "parallel"}
-    for entry in ALONE:
-        path, sep, _ = entry.partition("::")
-        if rel == path:
-            phases = {"alone"} | (phases if sep else set())
-    return phases
+    """The phases that tests of the module at ``rel`` (repository-relative) can be in:
+    its own, and that of any ALONE entry naming some of its tests."""
+    return {_phase(rel)} | {_phase(e) for e in ALONE if e.startswith(rel + "::")}
 
 
 def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
@@ -145,8 +141,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     if phase and phase not in PHASES:
         raise pytest.UsageError(f"{PHASE_ENV}={phase!r}: expected one of {', '.join(PHASES)}")
     if phase:
-        keep = [i for i in items if _phase(i) == phase]
-        gone = [i for i in items if _phase(i) != phase]
+        keep = [i for i in items if _phase(i.nodeid) == phase]
+        gone = [i for i in items if _phase(i.nodeid) != phase]
         config.hook.pytest_deselected(items=gone)
         items[:] = keep
 

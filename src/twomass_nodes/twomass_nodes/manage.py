@@ -27,7 +27,7 @@ from std_srvs.srv import Trigger
 from twomass_common import topics
 from twomass_common.errors import ConfigError
 from twomass_nodes.executor import spin_until
-from twomass_nodes.paramclient import ASK_AGAIN, get_parameters, set_parameter
+from twomass_nodes.paramclient import ask, get_parameters, set_parameter
 from twomass_nodes.prestart import node_name_of
 from twomass_nodes.qos import LATCHED_QOS, SAMPLE_DEPTH
 
@@ -90,18 +90,13 @@ def _call(node: Node, ex: Executor, srv_type: Any, service: str, request: Any,
         # Discovery runs on DDS's own threads: waiting needs no spinning.
         if not client.wait_for_service(timeout_sec=timeout):
             raise ConfigError(f"service {service} not found within {timeout:g} s")
-        asked: list[Any] = []
-        while True:
-            asked.append(client.call_async(request))
-            left = deadline - time.monotonic()
-            wait = min(left, ASK_AGAIN) if again else left
-            if spin_until(ex, lambda: any(f.done() for f in asked), max(wait, 0.0)):
-                return next(f for f in asked if f.done()).result()
-            if not again or time.monotonic() >= deadline:
-                break
+        answer = ask(ex, lambda: client.call_async(request), deadline - time.monotonic(),
+                     again=again)
     finally:
         node.destroy_client(client)
-    raise ConfigError(f"{service}: no answer within {timeout:g} s")
+    if answer is None:
+        raise ConfigError(f"{service}: no answer within {timeout:g} s")
+    return answer.result()
 
 
 def controller_fqn(node: Node, ex: Executor, timeout: float = SERVICE_WAIT) -> str:

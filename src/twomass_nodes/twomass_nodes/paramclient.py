@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 import weakref
+from collections.abc import Callable
 from typing import Any
 
 import yaml
@@ -18,7 +19,7 @@ from twomass_common.errors import ConfigError
 from twomass_common.loading import StrictLoadError, parse_yaml, shorten
 from twomass_nodes.executor import spin_until
 
-__all__ = ["get_parameters", "list_parameters", "parameter_client", "parse_value",
+__all__ = ["ask", "get_parameters", "list_parameters", "parameter_client", "parse_value",
            "set_again", "set_parameter", "value_text", "wait_for"]
 
 ASK_AGAIN = 1.0  # s after which an unanswered question is asked again
@@ -121,27 +122,38 @@ def set_parameter(node: Node, executor: Executor, target: str, name: str, text: 
     return value
 
 
-def set_again(node: Node, executor: Executor, target: str, prm: Parameter,
-              timeout: float) -> None:
-    """Set ``prm`` on ``target``, asking again every ``ASK_AGAIN`` s until it answers.
+def ask(executor: Executor, send: Callable[[], Future], timeout: float, *,
+        again: bool = True) -> Future | None:
+    """The first answered of the requests ``send()`` makes, or None after ``timeout``.
 
-    For a set that is the same when done twice (a start) only. A fresh client's request
-    can reach a server that has not matched the client's reader of the answers yet, and
-    that answer is lost; asked once, the caller waits out its whole timeout.
+    With ``again`` the request is sent again every ``ASK_AGAIN`` s until one is answered:
+    a fresh client's request can reach a server that has not matched the client's reader
+    of the answers yet, and that answer is lost; asked once, the caller would wait out
+    its whole timeout. ``again`` only for a request that is the same when done twice.
     """
-    client = parameter_client(node, target, timeout)
     deadline = time.monotonic() + timeout
     asked: list[Future] = []
-    while time.monotonic() < deadline:
-        asked.append(client.set_parameters([prm]))
-        wait = max(min(ASK_AGAIN, deadline - time.monotonic()), 0.0)
-        if spin_until(executor, lambda: any(f.done() for f in asked), wait):
-            result = next(f for f in asked if f.done()).result().results[0]
-            if not result.successful:
-                raise ConfigError(f"{target} refused {prm.name} = {prm.value}: "
-                                  f"{result.reason}")
-            return
-    raise ConfigError(f"{target} set {prm.name}: no answer within {timeout:g} s")
+    while True:
+        asked.append(send())
+        left = deadline - time.monotonic()
+        wait = min(left, ASK_AGAIN) if again else left
+        if spin_until(executor, lambda: any(f.done() for f in asked), max(wait, 0.0)):
+            return next(f for f in asked if f.done())
+        if not again or time.monotonic() >= deadline:
+            return None
+
+
+def set_again(node: Node, executor: Executor, target: str, prm: Parameter,
+              timeout: float) -> None:
+    """Set ``prm`` on ``target``, asked again until it answers (``ask``): for a set that
+    is the same when done twice (a start) only."""
+    client = parameter_client(node, target, timeout)
+    answer = ask(executor, lambda: client.set_parameters([prm]), timeout)
+    if answer is None:
+        raise ConfigError(f"{target} set {prm.name}: no answer within {timeout:g} s")
+    result = answer.result().results[0]
+    if not result.successful:
+        raise ConfigError(f"{target} refused {prm.name} = {prm.value}: {result.reason}")
 
 
 def value_text(value: ParameterValue | Any) -> str:
