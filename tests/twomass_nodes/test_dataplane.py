@@ -158,3 +158,36 @@ def test_taker_hands_over_the_bytes_of_every_topic_as_a_raw_subscription_would(
         taker.close()
     with pytest.raises(ValueError, match="closed"):
         taker.take(10)
+
+
+def test_a_removed_taker_topic_takes_nothing_more_and_the_others_go_on(two_nodes: Any) -> None:
+    """remove(index) ends one subscription: its topic is no longer taken, the others
+    keep their indices, a new one gets a new index, and a wrong index is named."""
+    from std_msgs.msg import String
+
+    a, b = two_nodes
+    pubs = {t: a.create_publisher(String, t, SAMPLE_QOS) for t in ("/dp/r0", "/dp/r1")}
+    taker = dataplane.Taker(b)
+    try:
+        ts = dataplane.type_support(String)
+        assert [taker.add(t, ts, True, False, 100) for t in pubs] == [0, 1]
+        for t in pubs:
+            _matched(a, t)
+        taker.remove(0)
+        with pytest.raises(IndexError, match="no subscription 0"):
+            taker.remove(0)
+        with pytest.raises(IndexError, match="no subscription 7"):
+            taker.remove(7)
+        for t, pub in pubs.items():
+            pub.publish(String(data=t))
+        got: list[tuple[int, bytes, int]] = []
+        end = time.monotonic() + 10.0
+        while not got and time.monotonic() < end:
+            got += taker.take(1000)
+            time.sleep(0.02)
+        time.sleep(0.2)
+        got += taker.take(1000)
+        assert [i for i, _, _ in got] == [1]
+        assert taker.add("/dp/r0", ts, True, False, 100) == 2
+    finally:
+        taker.close()

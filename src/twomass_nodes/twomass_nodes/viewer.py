@@ -7,7 +7,9 @@ are found again every ``discovery_period``. A topic is subscribed on the ROS sid
 while a Foxglove client subscribes to its channel, and then best-effort: a reader that
 acknowledges nothing cannot make a reliable writer wait. Its samples are not handed to
 a callback one by one: they collect in the reader's history and are taken in batches
-every ``_DRAIN`` s, so a sample costs the viewer no executor wake-up (docs/view.md).
+every ``_DRAIN`` s, all topics in one call of the compiled taker (``dataplane.Taker``,
+rclpy's take per message where the extension is not built), so a sample costs the
+viewer no executor wake-up and no Python call of its own to take it (docs/view.md).
 
 Log time of a message: the ``header.stamp`` of stamped types (t_k in lockstep, so the
 plots run on the rig's time), else the last stamp seen. A new run on
@@ -49,7 +51,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from twomass_bags.msgdefs import MSGDEFS
 from twomass_common import topics
 from twomass_common.errors import ConfigError
-from twomass_nodes import logthrottle
+from twomass_nodes import dataplane, logthrottle
 from twomass_nodes.executor import run_nodes, spin_until
 from twomass_nodes.operate.access import Access
 from twomass_nodes.operate.desk import ControlDesk
@@ -77,6 +79,7 @@ _STAMP = struct.Struct("<iI")
 _SINK_POLL = 0.1  # s between two looks at which channels a client subscribes to
 _PENDING_MAX = 100  # unstamped messages held until the first stamp
 _DRAIN = 0.02  # s between two batches taken from the readers
+_MOST = 100_000  # messages one batch takes at most (100 topics' full histories)
 
 
 def forwarded(topic: str) -> bool:
@@ -109,7 +112,7 @@ class _Forward:
     msgtype: str
     cls: Any
     channel: foxglove.Channel
-    sub: Any = None
+    sub: Any = None  # rclpy's reader, or the taker's index of it
     forward: Callable[[bytes], None] | None = None
 
 
@@ -177,6 +180,8 @@ class ViewerNode(Node):
         self._tap = rclpy.create_node(f"{self.get_name()}_tap", context=self.context,
                                       use_global_arguments=False, enable_rosout=False,
                                       start_parameter_services=False)
+        self._taker: Any = dataplane.Taker(self._tap) if dataplane.AVAILABLE else None
+        self._taken: dict[int, Callable[[bytes], None]] = {}  # taker index -> forward
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery, self._discover, clock=steady)
         self.create_timer(_SINK_POLL, self._follow_clients, clock=steady)
@@ -205,6 +210,8 @@ class ViewerNode(Node):
         """Stop the WebSocket server (clients see the connection close) and the workers."""
         self.server.stop()
         self.desk.close()
+        if self._taker is not None:
+            self._taker.close()  # its readers live on the tap's rcl node
         self._tap.destroy_node()
 
     def destroy_node(self) -> None:
@@ -255,14 +262,28 @@ class ViewerNode(Node):
             wanted = fw.channel.has_sinks()
             if wanted and fw.sub is None:
                 fw.forward = self._forwarder(fw)
-                fw.sub = self._tap.create_subscription(fw.cls, fw.topic, _never, VIEW_QOS,
-                                                       raw=True)
+                if self._taker is not None:
+                    fw.sub = self._taker.add(fw.topic, dataplane.type_support(fw.cls),
+                                             False, False, VIEW_QOS.depth)  # best effort, volatile
+                    self._taken[fw.sub] = fw.forward
+                else:
+                    fw.sub = self._tap.create_subscription(fw.cls, fw.topic, _never,
+                                                           VIEW_QOS, raw=True)
             elif not wanted and fw.sub is not None:
-                self._tap.destroy_subscription(fw.sub)
+                if self._taker is not None:
+                    self._taker.remove(fw.sub)
+                    del self._taken[fw.sub]
+                else:
+                    self._tap.destroy_subscription(fw.sub)
                 fw.sub = None
 
     def _drain(self) -> None:
         """Take every sample the readers hold and log it, topic by topic."""
+        if self._taker is not None:
+            taken = self._taken
+            for index, raw, _received in self._taker.take(_MOST):
+                taken[index](raw)
+            return
         for fw in self._forwards.values():
             sub, forward = fw.sub, fw.forward
             if sub is None or forward is None:

@@ -323,6 +323,7 @@ static void Taker_close_impl(Taker *self) {
     if (!self->open) return;
     self->open = 0;
     for (Py_ssize_t i = 0; i < self->n; i++) {
+        if (!self->subs[i]) continue;  /* removed */
         TEARDOWN(rcl_subscription_fini(self->subs[i], self->node));
         PyMem_Free(self->subs[i]);
     }
@@ -376,6 +377,23 @@ static PyObject *Taker_add(Taker *self, PyObject *args) {
     return PyLong_FromSsize_t(self->n++);
 }
 
+/* remove(index): the subscription goes (a viewer's client left); the index is not reused */
+static PyObject *Taker_remove(Taker *self, PyObject *arg) {
+    Py_ssize_t i = PyLong_AsSsize_t(arg);
+    if (i < 0 && PyErr_Occurred()) return NULL;
+    if (!self->open) { PyErr_SetString(PyExc_ValueError, "taker is closed"); return NULL; }
+    if (i < 0 || i >= self->n || !self->subs[i]) {
+        PyErr_Format(PyExc_IndexError, "no subscription %zd", i);
+        return NULL;
+    }
+    rcl_subscription_t *sub = self->subs[i];
+    self->subs[i] = NULL;
+    rcl_ret_t ret = rcl_subscription_fini(sub, self->node);
+    PyMem_Free(sub);
+    if (ret != RCL_RET_OK) return rcl_failed("subscription fini");
+    Py_RETURN_NONE;
+}
+
 /* take(most) -> [(index, bytes, received_ns), ...]: what every subscription holds, topic
  * by topic, at most `most` messages in all. */
 static PyObject *Taker_take(Taker *self, PyObject *arg) {
@@ -385,7 +403,7 @@ static PyObject *Taker_take(Taker *self, PyObject *arg) {
     PyObject *out = PyList_New(0);
     if (!out) return NULL;
     for (Py_ssize_t i = 0; i < self->n && PyList_GET_SIZE(out) < most; i++) {
-        while (PyList_GET_SIZE(out) < most) {
+        while (self->subs[i] && PyList_GET_SIZE(out) < most) {
             rmw_message_info_t info = rmw_get_zero_initialized_message_info();
             rcl_ret_t ret = rcl_take_serialized_message(self->subs[i], &self->buf, &info, NULL);
             if (ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED) break;
@@ -407,6 +425,8 @@ static PyMethodDef Taker_methods[] = {
      "add(topic, type_support, reliable, transient_local, depth) -> index"},
     {"take", (PyCFunction)Taker_take, METH_O,
      "take(most) -> [(index, bytes, received_ns), ...]"},
+    {"remove", (PyCFunction)Taker_remove, METH_O,
+     "remove(index): end that subscription"},
     {"close", (PyCFunction)Taker_close, METH_NOARGS, "close(): before the node goes"},
     {NULL, NULL, 0, NULL}};
 

@@ -58,8 +58,8 @@ class ControlDesk:
         self.mode: str | None = None  # the run's (lockstep, realtime), from run_info
         self.status = StatusSink(lambda: self.server)
         name = node.get_name()
-        self._params_worker = RosWorker(f"{name}_params")
-        self._verbs_worker = RosWorker(f"{name}_verbs", depth=4)
+        self._params_worker = RosWorker(f"{name}_params", node.context)
+        self._verbs_worker = RosWorker(f"{name}_verbs", node.context, depth=4)
         self.params = ParameterBridge(self._params_worker, access, self.status,
                                       self._publish_parameters)
         self.publisher: SetpointPublisher | None = None

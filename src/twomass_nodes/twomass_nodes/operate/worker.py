@@ -2,9 +2,11 @@
 
 The viewer's main loop must never block (it forwards the topics), and the Foxglove SDK
 calls back on its own threads. A call that waits (a SetParameters, an estimator that is
-started and waited for) runs here instead: a thread with its own rclpy context, node and
-executor, one job at a time, in order. The same functions the CLI calls with its short-
-lived session node get this node (``manage``, ``verbs``, ``paramclient``).
+started and waited for) runs here instead: a thread with its own node and executor, one
+job at a time, in order. The node is on the viewer's context: one DDS participant for
+the whole process, since every participant more is discovery work for every node of
+the run. The same functions the CLI calls with its short-lived session node get this
+node (``manage``, ``verbs``, ``paramclient``).
 """
 
 from __future__ import annotations
@@ -17,10 +19,10 @@ from concurrent.futures import Future
 from typing import Any, TypeVar
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 __all__ = ["Busy", "RosWorker"]
 
@@ -35,9 +37,9 @@ class Busy(RuntimeError):
 class RosWorker:
     """Runs jobs ``fn(node, executor)`` one after the other on a node of its own."""
 
-    def __init__(self, name: str, *, depth: int = 16) -> None:
-        """Start the thread; its node is made there (``name``), after its own rclpy init."""
-        self.name = name
+    def __init__(self, name: str, context: Context, *, depth: int = 16) -> None:
+        """Start the thread; its node (``name``) is made there, on ``context``."""
+        self.name, self._context = name, context
         self._jobs: queue.Queue[tuple[Job, Future[Any]] | None] = queue.Queue(maxsize=depth)
         self._ready = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
@@ -57,9 +59,7 @@ class RosWorker:
         return self.submit(fn).result(timeout=timeout)
 
     def _run(self) -> None:
-        context = rclpy.Context()
-        # The process's signals stay the main thread's (run_nodes ends the viewer).
-        rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+        context = self._context
         node = rclpy.create_node(self.name, context=context, use_global_arguments=False,
                                  enable_rosout=False, start_parameter_services=False)
         executor = EventsExecutor(context=context)  # executor.make_executor's kind
@@ -75,8 +75,8 @@ class RosWorker:
                 except BaseException as exc:  # handed to the caller, never ends the thread
                     fut.set_exception(exc)
         finally:
+            executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
-            context.try_shutdown()
 
     def close(self) -> None:
         """End the thread after the job under way (waiting ones are dropped)."""
