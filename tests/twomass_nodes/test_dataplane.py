@@ -191,3 +191,30 @@ def test_a_removed_taker_topic_takes_nothing_more_and_the_others_go_on(two_nodes
         assert taker.add("/dp/r0", ts, True, False, 100) == 2
     finally:
         taker.close()
+
+
+def _watched(body: str) -> "subprocess.CompletedProcess[str]":
+    import subprocess
+    import sys
+
+    code = ("import time\nfrom twomass_nodes import dataplane\n"
+            "w = dataplane.Watchdog(0.3, 'stuck: no turn for 0.3 s', 3)\n" + body)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=30)
+
+
+def test_a_watchdog_not_petted_ends_the_process_with_its_line_and_code() -> None:
+    """The thread needs no GIL: a main thread that sleeps holding it (as one stuck in a
+    library does) is ended all the same."""
+    done = _watched("import ctypes\nctypes.pythonapi.PyThread_get_thread_ident()\n"
+                    "time.sleep(5)\nprint('not ended')")
+    assert done.returncode == 3, done
+    assert done.stderr.strip() == "stuck: no turn for 0.3 s"
+    assert "not ended" not in done.stdout
+
+
+def test_a_petted_watchdog_lets_the_process_go_on_and_closes() -> None:
+    done = _watched("for _ in range(20):\n    w.pet()\n    time.sleep(0.05)\n"
+                    "w.close()\ntime.sleep(0.5)\nprint('went on')")
+    assert done.returncode == 0, done
+    assert done.stdout.strip() == "went on"

@@ -16,6 +16,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 
 from twomass_cli.examples import example
@@ -24,6 +25,8 @@ __all__ = ["DEFAULT_PORT", "add_view_options", "check_address", "register", "vie
 
 DEFAULT_PORT = 8765  # Foxglove's default for a WebSocket connection
 _STOP_TIMEOUT = 5.0  # s the viewer has to exit after SIGINT before it is killed
+_RESTART_POLL = 0.5  # s between two looks whether the viewer beside a run has ended
+VIEWER_COMMAND = (sys.executable, "-m", "twomass_nodes.viewer")
 
 
 def check_address(host: str, port: int, option: str = "--port") -> None:
@@ -63,29 +66,61 @@ def _die_with_parent() -> None:
 
 @contextlib.contextmanager
 def viewer_beside(host: str, port: int, *, playback: tuple[int, int] | None = None
-                  ) -> Iterator[subprocess.Popen[bytes]]:
+                  ) -> Iterator[None]:
     """Run the viewer as its own process for the duration of the block.
 
     Its own session: Ctrl-C reaches the CLI, which stops the viewer after the run, so a
     client sees the run to its end. ``playback``: the played bag's (start, end) log
-    times [ns], for the timeline of ``bag play --view``.
+    times [ns], for the timeline of ``bag play --view``. A viewer that ends hung
+    (``twomass_nodes.viewer.HUNG_EXIT``) is started again on the same port, and the
+    clients reconnect; the run never waited for it.
     """
-    argv = [sys.executable, "-m", "twomass_nodes.viewer", "--ros-args", "-p",
-            f"host:={host}", "-p", f"port:={port}"]
+    argv = [*VIEWER_COMMAND, "--ros-args", "-p", f"host:={host}", "-p", f"port:={port}"]
     if playback is not None:
         argv += ["-p", f"playback_start:={playback[0]}", "-p", f"playback_end:={playback[1]}"]
-    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, start_new_session=True,
-                            preexec_fn=_die_with_parent)
+
+    def start() -> subprocess.Popen[bytes]:
+        return subprocess.Popen(argv, stdin=subprocess.DEVNULL, start_new_session=True,
+                                preexec_fn=_die_with_parent)
+
+    procs = [start()]
+    done = threading.Event()
+
+    def watch() -> None:
+        # This thread starts the later viewers and stops the last one: a viewer's
+        # parent-death signal follows the thread that started it.
+        while not done.wait(_RESTART_POLL):
+            code = procs[-1].poll()
+            if code is None:
+                continue
+            from twomass_nodes.viewer import HUNG_EXIT
+
+            if code != HUNG_EXIT:
+                break  # ended for another reason (its own message said why)
+            print("twomass: the viewer hung and is started again on port "
+                  f"{port}", file=sys.stderr, flush=True)
+            procs.append(start())
+        done.wait()
+        _stop(procs[-1])
+
+    watcher = threading.Thread(target=watch, name="viewer-beside", daemon=True)
+    watcher.start()
     try:
-        yield proc
+        yield
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=_STOP_TIMEOUT)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        done.set()
+        watcher.join()
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
+    """SIGINT, then SIGKILL after ``_STOP_TIMEOUT``."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=_STOP_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def add_view_options(p: argparse.ArgumentParser) -> None:

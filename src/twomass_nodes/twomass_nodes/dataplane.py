@@ -8,7 +8,10 @@
 - ``Taker(node)`` takes the serialized messages of any number of topics of any type in
   one call, for a node that wants the bytes and no wake-up per message (the recorder):
   ``add(topic, type_support(cls), reliable, transient_local, depth)`` -> index, then
-  ``take(most)`` -> ``[(index, cdr, received_ns), ...]``.
+  ``take(most)`` -> ``[(index, cdr, received_ns), ...]``; ``remove(index)`` ends one.
+- ``Watchdog(timeout_s, message, code)`` ends the process (``message`` on stderr, exit
+  ``code``) when ``pet()`` has not been called for ``timeout_s``: its thread never takes
+  the GIL, so it still runs when a thread holding the GIL is stuck in a library.
 
 All work on the rcl node of an rclpy ``Node``, so the node keeps its parameters,
 services and lifecycle in rclpy; all must be closed (``close()``) before that node is
@@ -28,15 +31,16 @@ from typing import Any
 import rclpy  # noqa: F401  (loads librcl and the message libraries the extension uses)
 from rclpy.type_support import check_for_type_support
 
-__all__ = ["AVAILABLE", "Reader", "Taker", "Writer", "type_support"]
+__all__ = ["AVAILABLE", "Reader", "Taker", "Watchdog", "Writer", "type_support"]
 
 try:
-    from twomass_nodes._dataplane import Reader, Taker, Writer
+    from twomass_nodes._dataplane import Reader, Taker, Watchdog, Writer
     AVAILABLE = True
 except ImportError:  # built without it
     Reader: Any = None  # type: ignore[no-redef]
     Writer: Any = None  # type: ignore[no-redef]
     Taker: Any = None  # type: ignore[no-redef]
+    Watchdog: Any = None  # type: ignore[no-redef]
     AVAILABLE = False
 
 

@@ -22,6 +22,14 @@ address other than loopback, control needs ``allow_control``; a token in the
 environment variable TWOMASS_VIEW_TOKEN (never a ROS parameter, which any node could
 read) unlocks it per client.
 
+A hang ends the viewer: the SDK's Python binding holds the GIL while it waits for a
+lock of its server, and its own threads hold that lock while they wait for the GIL to
+call the listener (a client's parameter subscription crossing a parameter update was
+seen to do it). Nothing in Python can run after that, so a watchdog thread that never
+takes the GIL ends the process after ``HANG`` s with exit code ``HUNG_EXIT`` and one
+line saying so; ``twomass launch --view`` and ``bag play --view`` start the viewer
+again. The run itself never waits for the viewer.
+
 Parameters: ``host``, ``port`` (0: any free port; the URL goes to stdout),
 ``discovery_period`` (s), ``allow_control``, ``allow_publish``, ``tls_cert`` and
 ``tls_key`` (PEM files), ``playback_start``/``playback_end`` (ns). SIGINT or SIGTERM
@@ -60,7 +68,8 @@ from twomass_nodes.qos import LATCHED_QOS
 from twomass_nodes.recorder import _run_id_of, message_class
 from twomass_nodes.simtime import drop_clock_subscription
 
-__all__ = ["TOKEN_ENV", "VIEW_QOS", "ViewerNode", "forwarded", "main", "message_definition"]
+__all__ = ["HANG", "HUNG_EXIT", "TOKEN_ENV", "VIEW_QOS", "ViewerNode", "forwarded", "main",
+           "message_definition"]
 
 TOKEN_ENV = "TWOMASS_VIEW_TOKEN"
 
@@ -80,6 +89,12 @@ _SINK_POLL = 0.1  # s between two looks at which channels a client subscribes to
 _PENDING_MAX = 100  # unstamped messages held until the first stamp
 _DRAIN = 0.02  # s between two batches taken from the readers
 _MOST = 100_000  # messages one batch takes at most (100 topics' full histories)
+HANG = 15.0  # s without a batch taken: the viewer's Python is stuck (module docstring)
+HUNG_EXIT = 3
+_HUNG = (f"twomass-viewer: its loop has not run for {HANG:g} s (the Foxglove SDK holds the "
+         "Python lock while it waits for one of its own; a client's parameter subscription "
+         f"crossed a parameter update); it ends with exit code {HUNG_EXIT} so that it can "
+         "be started again; the run is not affected")
 
 
 def forwarded(topic: str) -> bool:
@@ -182,6 +197,7 @@ class ViewerNode(Node):
                                       start_parameter_services=False)
         self._taker: Any = dataplane.Taker(self._tap) if dataplane.AVAILABLE else None
         self._taken: dict[int, Callable[[bytes], None]] = {}  # taker index -> forward
+        self._watchdog: Any = None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery, self._discover, clock=steady)
         self.create_timer(_SINK_POLL, self._follow_clients, clock=steady)
@@ -195,6 +211,8 @@ class ViewerNode(Node):
         notice = self.access.notice()
         if notice:
             print(f"twomass view: {notice}", file=sys.stderr, flush=True)
+        if dataplane.AVAILABLE:
+            self._watchdog = dataplane.Watchdog(HANG, _HUNG, HUNG_EXIT)  # petted by _drain
         spin_until(executor, lambda: self._stopping, math.inf)
         return 0
 
@@ -208,6 +226,8 @@ class ViewerNode(Node):
 
     def close(self) -> None:
         """Stop the WebSocket server (clients see the connection close) and the workers."""
+        if self._watchdog is not None:
+            self._watchdog.close()  # stopping may take its while: no hang
         self.server.stop()
         self.desk.close()
         if self._taker is not None:
@@ -279,6 +299,8 @@ class ViewerNode(Node):
 
     def _drain(self) -> None:
         """Take every sample the readers hold and log it, topic by topic."""
+        if self._watchdog is not None:
+            self._watchdog.pet()
         if self._taker is not None:
             taken = self._taken
             for index, raw, _received in self._taker.take(_MOST):

@@ -13,6 +13,8 @@
  *   Taker(node)  .add(topic, type_support, reliable, transient_local, depth) -> index
  *                .take(most) -> [(index, CDR bytes, received_ns), ...]
  *   all: .close() (before the rclpy node is destroyed)
+ *   Watchdog(timeout_s, message, code)  .pet()  .close(): a thread without the GIL that
+ *                ends the process (message on stderr, exit code) when not petted in time
  *
  * QoS: reliable, keep last `depth`, transient local or volatile: the topic contract's
  * sample profiles, so these endpoints match rclpy's on the same topics.
@@ -26,6 +28,13 @@
 #include <rosidl_runtime_c/primitives_sequence_functions.h>
 #include <rosidl_runtime_c/string_functions.h>
 #include <sensor_msgs/msg/joint_state.h>
+
+#include <errno.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
 
 /* A teardown step whose failure leaves nothing to do but go on (its error is cleared). */
 #define TEARDOWN(call) do { if ((call) != RCL_RET_OK) rcl_reset_error(); } while (0)
@@ -441,12 +450,131 @@ static PyTypeObject TakerType = {
     .tp_methods = Taker_methods,
 };
 
+/* -- Watchdog: the end of a process whose Python has stopped ------------------------ */
+/* A thread that holds the GIL while it blocks in a library stops every Python thread,
+ * so only a thread that never needs the GIL can see it: this one sleeps in
+ * pthread_cond_timedwait and ends the process when pet() has not been called for
+ * timeout_s. */
+
+typedef struct {
+    PyObject_HEAD
+    pthread_t thread;
+    pthread_mutex_t lock;
+    pthread_cond_t cond;
+    _Atomic long long last_ns;
+    long long timeout_ns;
+    char *message;
+    int code, running, closing;
+} Watchdog;
+
+static long long mono_ns(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+static void *watchdog_main(void *arg) {
+    Watchdog *w = arg;
+    pthread_mutex_lock(&w->lock);
+    while (!w->closing) {
+        long long due = atomic_load(&w->last_ns) + w->timeout_ns;
+        long long now = mono_ns();
+        if (now >= due) {
+            ssize_t ignored = write(STDERR_FILENO, w->message, strlen(w->message));
+            (void)ignored;
+            _exit(w->code);
+        }
+        struct timespec until = {(time_t)(due / 1000000000LL), (long)(due % 1000000000LL)};
+        pthread_cond_timedwait(&w->cond, &w->lock, &until);
+    }
+    pthread_mutex_unlock(&w->lock);
+    return NULL;
+}
+
+static int Watchdog_init(Watchdog *self, PyObject *args, PyObject *kw) {
+    static char *kws[] = {"timeout_s", "message", "code", NULL};
+    double timeout; const char *message; int code;
+    if (!PyArg_ParseTupleAndKeywords(args, kw, "dsi", kws, &timeout, &message, &code))
+        return -1;
+    if (!(timeout > 0.0)) { PyErr_SetString(PyExc_ValueError, "timeout_s > 0"); return -1; }
+    if (self->running) { PyErr_SetString(PyExc_ValueError, "already running"); return -1; }
+    size_t n = strlen(message);
+    self->message = PyMem_RawMalloc(n + 2);
+    if (!self->message) { PyErr_NoMemory(); return -1; }
+    memcpy(self->message, message, n);
+    self->message[n] = '\n';
+    self->message[n + 1] = '\0';
+    self->timeout_ns = (long long)(timeout * 1e9);
+    self->code = code;
+    self->closing = 0;
+    atomic_store(&self->last_ns, mono_ns());
+    pthread_condattr_t ca;
+    pthread_condattr_init(&ca);
+    pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
+    pthread_cond_init(&self->cond, &ca);
+    pthread_condattr_destroy(&ca);
+    pthread_mutex_init(&self->lock, NULL);
+    int err = pthread_create(&self->thread, NULL, watchdog_main, self);
+    if (err) {
+        PyErr_Format(PyExc_OSError, "watchdog thread: %s", strerror(err));
+        return -1;
+    }
+    self->running = 1;
+    return 0;
+}
+
+static void Watchdog_close_impl(Watchdog *self) {
+    if (!self->running) return;
+    pthread_mutex_lock(&self->lock);
+    self->closing = 1;
+    pthread_cond_signal(&self->cond);
+    pthread_mutex_unlock(&self->lock);
+    Py_BEGIN_ALLOW_THREADS
+    pthread_join(self->thread, NULL);
+    Py_END_ALLOW_THREADS
+    self->running = 0;
+    pthread_cond_destroy(&self->cond);
+    pthread_mutex_destroy(&self->lock);
+}
+
+static PyObject *Watchdog_pet(Watchdog *self, PyObject *unused) {
+    atomic_store(&self->last_ns, mono_ns());
+    Py_RETURN_NONE;
+}
+
+static PyObject *Watchdog_close(Watchdog *self, PyObject *unused) {
+    Watchdog_close_impl(self);
+    Py_RETURN_NONE;
+}
+
+static void Watchdog_dealloc(Watchdog *self) {
+    Watchdog_close_impl(self);
+    PyMem_RawFree(self->message);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+static PyMethodDef Watchdog_methods[] = {
+    {"pet", (PyCFunction)Watchdog_pet, METH_NOARGS, "pet(): the process is alive"},
+    {"close", (PyCFunction)Watchdog_close, METH_NOARGS, "close(): end the watch"},
+    {NULL, NULL, 0, NULL}};
+
+static PyTypeObject WatchdogType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "_dataplane.Watchdog",
+    .tp_basicsize = sizeof(Watchdog),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)Watchdog_init,
+    .tp_dealloc = (destructor)Watchdog_dealloc,
+    .tp_methods = Watchdog_methods,
+};
+
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_dataplane",
                                     "JointState through rcl under an rclpy node", -1, NULL};
 
 PyMODINIT_FUNC PyInit__dataplane(void) {
     if (PyType_Ready(&ReaderType) < 0 || PyType_Ready(&WriterType) < 0 ||
-        PyType_Ready(&TakerType) < 0)
+        PyType_Ready(&TakerType) < 0 || PyType_Ready(&WatchdogType) < 0)
         return NULL;
     PyObject *m = PyModule_Create(&module);
     if (!m) return NULL;
@@ -456,5 +584,7 @@ PyMODINIT_FUNC PyInit__dataplane(void) {
     PyModule_AddObject(m, "Reader", (PyObject *)&ReaderType);
     PyModule_AddObject(m, "Writer", (PyObject *)&WriterType);
     PyModule_AddObject(m, "Taker", (PyObject *)&TakerType);
+    Py_INCREF(&WatchdogType);
+    PyModule_AddObject(m, "Watchdog", (PyObject *)&WatchdogType);
     return m;
 }
