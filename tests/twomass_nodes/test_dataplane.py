@@ -7,6 +7,8 @@ samples, in order, as rclpy's own endpoints would.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -193,10 +195,7 @@ def test_a_removed_taker_topic_takes_nothing_more_and_the_others_go_on(two_nodes
         taker.close()
 
 
-def _watched(body: str) -> "subprocess.CompletedProcess[str]":
-    import subprocess
-    import sys
-
+def _watched(body: str) -> subprocess.CompletedProcess[str]:
     code = ("import time\nfrom twomass_nodes import dataplane\n"
             "w = dataplane.Watchdog(0.3, 'stuck: no turn for 0.3 s', 3)\n" + body)
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
