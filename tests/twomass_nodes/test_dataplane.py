@@ -204,9 +204,8 @@ def _watched(body: str) -> subprocess.CompletedProcess[str]:
 
 def test_a_watchdog_not_petted_ends_the_process_with_its_line_and_code() -> None:
     """The thread needs no GIL: a main thread that sleeps holding it (as one stuck in a
-    library does) is ended all the same."""
-    done = _watched("import ctypes\nctypes.pythonapi.PyThread_get_thread_ident()\n"
-                    "time.sleep(5)\nprint('not ended')")
+    library does; ctypes.PyDLL keeps the GIL through the call) is ended all the same."""
+    done = _watched("import ctypes\nctypes.PyDLL(None).sleep(5)\nprint('not ended')")
     assert done.returncode == 3, done
     assert done.stderr.strip() == "stuck: no turn for 0.3 s"
     assert "not ended" not in done.stdout
