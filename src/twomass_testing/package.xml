@@ -6,6 +6,7 @@
   <description>pytest fixtures for tests over a running graph: domains, processes, streams</description>
   <maintainer email="dev@twomass.invalid">twomass developers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>twomass_bags</exec_depend>
   <exec_depend>twomass_common</exec_depend>
   <exec_depend>twomass_nodes</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -14,6 +14,7 @@ setup(
     packages=find_packages(include=["twomass_testing", "twomass_testing.*"]),
     package_data={"": ["py.typed"]},
     install_requires=[
+        "twomass_bags",
         "twomass_common",
         "twomass_nodes",
         "numpy",

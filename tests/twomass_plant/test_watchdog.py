@@ -116,6 +116,17 @@ def test_timeout_zero_never_trips() -> None:
     assert rig.wd.me_ref == 0.7 and not rig.wd.tripped
 
 
+def test_timeout_zero_takes_a_late_controller_s_commands() -> None:
+    """Off, the watchdog judges no command stale: a controller a few periods behind
+    (its commands answer older measurements) still moves the torque; NaN is no command."""
+    rig = Rig(timeout=0)
+    for k in range(1, 50):
+        rig.period(0.01 * k, stamp=max(rig.k - 3, 0) * TS_NS)
+        assert rig.wd.me_ref == pytest.approx(0.01 * k)
+    rig.period(math.nan)
+    assert rig.wd.me_ref == pytest.approx(0.49)
+
+
 def test_a_new_timeout_applies_from_the_next_step() -> None:
     """``twomass param set /plant command_timeout N`` on a running plant: longer waits
     longer, 0 never trips, and a command stamped within the new window is fresh."""

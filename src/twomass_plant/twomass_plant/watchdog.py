@@ -62,8 +62,13 @@ class CommandWatchdog:
         self._recent.append(t_ns)
 
     def fresh(self, t_ns: int, me_ref: float) -> bool:
-        """Whether a command stamped ``t_ns`` is one for now."""
-        return math.isfinite(me_ref) and bool(self._recent) and t_ns >= self._recent[0]
+        """Whether a command stamped ``t_ns`` is one for now: on one of the last
+        ``timeout`` measurements; with the watchdog off (0), any finite one. (Off, the
+        window of one measurement made every command of a controller one period late
+        stale: the plant held its torque for up to seconds while the loop wound up.)"""
+        if not math.isfinite(me_ref):
+            return False
+        return not self.timeout or (bool(self._recent) and t_ns >= self._recent[0])
 
     def step(self, command: tuple[int, float] | None,
              skipped: int = 0) -> WatchdogEvent | None:
