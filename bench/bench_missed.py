@@ -47,7 +47,7 @@ def _run(work: Path, client: RosClient, feedback: str, estimators: str,
     g = GraphProcess(args, dict(os.environ), cwd=work)
     try:
         g.wait_connected()
-        seen = stop_plant(g, client, priority=PRIORITY - 10 if fifo else 0)
+        seen = stop_plant(g, client)
         code = g.wait(timeout=120)
     finally:
         g.stop()

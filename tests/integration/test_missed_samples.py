@@ -45,7 +45,7 @@ def _run(launch_graph: Any, ros_client: RosClient, bag: Path, feedback: str,
                                    "--feedback", feedback, "--estimators", estimators,
                                    "--mode", "realtime", "--record", str(bag),
                                    *(() if FIFO_REFUSED else FIFO))
-    seen = stop_plant(g, ros_client, priority=0 if FIFO_REFUSED else PRIORITY - 10)
+    seen = stop_plant(g, ros_client)
     assert g.wait(timeout=120) == 0, g.output
     return read_run(bag), seen
 

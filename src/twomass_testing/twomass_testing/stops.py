@@ -15,12 +15,11 @@ figures of every shipped estimator fed back.)
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import signal
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,54 +68,30 @@ class Gap:
     settled: float  # p.u., the same from 20 ms after end_ns
 
 
-def stop_plant(graph: GraphProcess, client: RosClient, stops: tuple[float, ...] = STOPS,
-               *, priority: int = 0) -> list[int]:
+def stop_plant(graph: GraphProcess, client: RosClient, stops: tuple[float, ...] = STOPS
+               ) -> list[int]:
     """Stop the plant of ``graph`` (connected, real time) at each of ``stops``; the newest
     measurement stamp [ns] the client had seen at each. The plant's command watchdog is
     turned off first: a busy machine delays commands past it, and a torque ramped to
-    zero then is no gap of the plant's. ``priority``: SCHED_FIFO for this process (every
-    thread, the client's DDS threads too) while it times the stops. At normal priority
-    beside SCHED_FIFO nodes it read the stamps 0.1-0.4 s late; above the nodes' its
-    client's spinning starved them: just below theirs is right."""
+    zero then is no gap of the plant's."""
     meas = client.record(topics.MEASUREMENT, topics.MEASUREMENT_NAMES)
     ok = client.set_parameters("/plant", {"command_timeout": 0})
     assert ok == [(True, "")], ok
     plant = graph.pid_of("/plant")
     seen: list[int] = []
-
     def reached(t: float) -> Callable[[Stream], bool]:
         return lambda s: len(s) > 0 and s.t_ns[-1] >= t * 1e9
 
-    with _fifo(priority):
-        for t in stops:
-            client.wait_for(meas, reached(t), 60.0, f"the run at t = {t} s")
-            try:
-                os.kill(plant, signal.SIGSTOP)
-            except ProcessLookupError:  # the run ended first (the stamp came late)
-                break
-            seen.append(int(meas.t_ns[-1]))
-            time.sleep(STOP)
-            os.kill(plant, signal.SIGCONT)
+    for t in stops:
+        client.wait_for(meas, reached(t), 60.0, f"the run at t = {t} s")
+        try:
+            os.kill(plant, signal.SIGSTOP)
+        except ProcessLookupError:  # the run ended first (the stamp came late): no more
+            break
+        seen.append(int(meas.t_ns[-1]))
+        time.sleep(STOP)
+        os.kill(plant, signal.SIGCONT)
     return seen
-
-
-@contextlib.contextmanager
-def _fifo(priority: int) -> Iterator[None]:
-    """Every thread of this process at SCHED_FIFO ``priority`` (0: unchanged), then back."""
-    if not priority:
-        yield
-        return
-    before: dict[int, tuple[int, os.sched_param]] = {}
-    for tid in map(int, os.listdir("/proc/self/task")):
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            before[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid))
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-    try:
-        yield
-    finally:
-        for tid, (policy, param) in before.items():
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.sched_setscheduler(tid, policy, param)
 
 
 def stop_gaps(run: RunData, seen: list[int]) -> list[tuple[int, int]]:
