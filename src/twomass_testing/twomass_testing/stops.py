@@ -48,14 +48,17 @@ SETTLED = 0.05  # p.u., from 20 ms after a gap ends
 # limit with true feedback too), which is no verdict on an estimator.
 KEPT = 0.02
 # ... and when the plant's torque me changed at least every HELD s outside the stops.
-# A plant whose torque stays bit for bit the same applied no new command: on this
-# machine, with SCHED_FIFO, about one run in ten held its torque for 0.2-1.8 s at a
-# time while the controller went on commanding (true feedback as well), and the loop,
-# open for that long, wound the torque up to its limit.
+# A plant whose torque stays bit for bit the same applied no new command. While the
+# watchdog, off, still refused a late controller's commands as stale, about one run in
+# ten with SCHED_FIFO held its torque for 0.2-1.8 s at a time (true feedback as well)
+# and the loop, open that long, wound the torque up to its limit; the check stays, so
+# that commands that do not reach the plant are named and not taken for the estimator.
 HELD = 0.05  # s
 _TS_NS = 1_000_000
+_GAP = 20  # periods: a measurement gap this long or longer is a stop's
 _WINDOW_NS = 150 * _TS_NS  # judged after a gap
 _SETTLE_NS = 20 * _TS_NS
+_AFTER_STOP_NS = 50 * _TS_NS  # the plant's catching up after a stop, not a held torque
 
 
 @dataclass(frozen=True)
@@ -98,7 +101,7 @@ def stop_gaps(run: RunData, seen: list[int]) -> list[tuple[int, int]]:
     """(stamp before, first stamp after) [ns] of the measurement gaps the stops made: the
     first gap of 20 ms or more after the stamp seen at each stop."""
     t = run.topic(topics.MEASUREMENT).t_ns
-    gaps = np.flatnonzero(np.diff(t) >= 20 * _TS_NS)
+    gaps = np.flatnonzero(np.diff(t) >= _GAP * _TS_NS)
     out = []
     for stamp in seen:
         after = gaps[t[gaps] >= stamp]
@@ -155,7 +158,7 @@ def skipped(run: RunData) -> float:
     (the stops)."""
     t = run.topic(topics.COMMAND).t_ns
     missing = np.diff(t) // _TS_NS - 1
-    return float(missing[missing < 20].sum() / max((t[-1] - t[0]) // _TS_NS, 1))
+    return float(missing[missing < _GAP].sum() / max((t[-1] - t[0]) // _TS_NS, 1))
 
 
 def held(run: RunData, seen: list[int]) -> float:
@@ -172,7 +175,7 @@ def held(run: RunData, seen: list[int]) -> float:
     off_limit = np.abs(me[changed[:-1]]) < 0.99 * me_max
     lengths = (ends - starts).astype(float)
     for before, end in stop_gaps(run, seen):  # the part of a hold inside a stop is the stop's
-        lengths -= np.clip(np.minimum(ends, end + 50 * _TS_NS) - np.maximum(starts, before),
+        lengths -= np.clip(np.minimum(ends, end + _AFTER_STOP_NS) - np.maximum(starts, before),
                            0, None)
     lengths = lengths[off_limit]
     return float(lengths.max() * 1e-9) if lengths.size else 0.0
